@@ -1,0 +1,1 @@
+"""Scenarios, episode costs and the Gymnasium wrappers of the pidgym plants."""

@@ -1,0 +1,136 @@
+"""JSON output that never contains a bare NaN, and atomic file writes.
+
+JSON has no NaN or infinity. :func:`to_jsonable` turns every non-finite float into ``null``
+and, inside a mapping, adds ``"<key>_reason"`` explaining why (unless the producer already
+gave one). Writes go through a temporary file and :func:`os.replace`, so a reader never sees
+a half-written file and an interrupted run loses nothing that was already written.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+NON_FINITE_REASON = "not a finite number"
+
+
+def _scalar(x: Any) -> Any:
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def _is_nonfinite(x: Any) -> bool:
+    if isinstance(x, np.generic):
+        x = x.item()
+    return isinstance(x, float) and not math.isfinite(x)
+
+
+def to_jsonable(obj: Any) -> Any:
+    """Recursively convert numpy types to Python types and non-finite floats to ``None``.
+
+    In a mapping, a key whose value is (or contains) a non-finite float gets a sibling
+    ``"<key>_reason"`` entry, unless one is already present.
+    """
+    if isinstance(obj, Mapping):
+        out: dict[str, Any] = {}
+        for key, value in obj.items():
+            out[str(key)] = to_jsonable(value)
+        for key, value in obj.items():
+            reason_key = f"{key}_reason"
+            if reason_key in obj:
+                continue
+            if _contains_nonfinite(value):
+                out[reason_key] = NON_FINITE_REASON
+        return out
+    if isinstance(obj, np.ndarray):
+        return [to_jsonable(v) for v in obj.tolist()]
+    if isinstance(obj, list | tuple):
+        return [to_jsonable(v) for v in obj]
+    if hasattr(obj, "__dataclass_fields__"):
+        from dataclasses import asdict
+
+        return to_jsonable(asdict(obj))
+    if isinstance(obj, Path):
+        return str(obj)
+    return _scalar(obj)
+
+
+def _contains_nonfinite(value: Any) -> bool:
+    if isinstance(value, np.ndarray):
+        return value.dtype.kind == "f" and not bool(np.all(np.isfinite(value)))
+    if isinstance(value, list | tuple):
+        return any(_contains_nonfinite(v) for v in value)
+    return _is_nonfinite(value)
+
+
+def dumps(obj: Any, **kwargs: Any) -> str:
+    """Serialise ``obj`` with :func:`to_jsonable`; refuses NaN (``allow_nan=False``)."""
+    kwargs.setdefault("indent", 2)
+    return json.dumps(to_jsonable(obj), allow_nan=False, **kwargs)
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
+    """Write ``text`` to ``path`` atomically (temporary file in the same folder, then rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    return path
+
+
+def write_json(path: str | os.PathLike[str], obj: Any) -> Path:
+    """Atomically write ``obj`` as NaN-free JSON."""
+    return atomic_write_text(path, dumps(obj) + "\n")
+
+
+def append_jsonl(path: str | os.PathLike[str], record: Any) -> None:
+    """Append one JSON record as a single line, flushed and fsynced.
+
+    A single ``write`` of one line in append mode is atomic for readers of whole lines; a
+    crash can at worst leave a truncated last line, which :func:`read_jsonl` skips.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    line = json.dumps(to_jsonable(record), allow_nan=False) + "\n"
+    with open(path, "a", encoding="utf-8") as fh:
+        fh.write(line)
+        fh.flush()
+        os.fsync(fh.fileno())
+
+
+def read_jsonl(path: str | os.PathLike[str]) -> list[Any]:
+    """Read a JSON-lines file, skipping a truncated final line left by a crash."""
+    path = Path(path)
+    if not path.exists():
+        return []
+    records = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        line = line.strip()
+        if not line:
+            continue
+        try:
+            records.append(json.loads(line))
+        except json.JSONDecodeError:
+            continue
+    return records
