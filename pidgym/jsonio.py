@@ -24,6 +24,8 @@ NON_FINITE_REASON = "not a finite number"
 def _scalar(x: Any) -> Any:
     if isinstance(x, np.generic):
         x = x.item()
+    if isinstance(x, complex):  # e.g. closed-loop poles: [real, imag]
+        return [_scalar(x.real), _scalar(x.imag)]
     if isinstance(x, float) and not math.isfinite(x):
         return None
     return x
@@ -54,6 +56,8 @@ def to_jsonable(obj: Any) -> Any:
         return out
     if isinstance(obj, np.ndarray):
         return [to_jsonable(v) for v in obj.tolist()]
+    if isinstance(obj, set | frozenset):
+        return [to_jsonable(v) for v in sorted(obj, key=repr)]
     if isinstance(obj, list | tuple):
         return [to_jsonable(v) for v in obj]
     if hasattr(obj, "__dataclass_fields__"):

@@ -34,6 +34,36 @@ def _as_float_vector(value: Any, name: str) -> np.ndarray:
     return arr
 
 
+def repair_unit(u: Any, mode: RepairMode = "clip") -> np.ndarray:
+    """Bring unit coordinates back into ``[0, 1]`` (the optimisers' internal repair).
+
+    Parameters
+    ----------
+    u : array_like, any shape
+        Unit coordinates; must be finite.
+    mode : {"clip", "reflect"}
+        ``clip`` projects each coordinate onto ``[0, 1]``; ``reflect`` mirrors the overshoot
+        back in, folded repeatedly (``u -> |((u + 1) mod 2) - 1|``, a triangle wave), so any
+        finite value lands inside and values already inside are returned bit for bit.
+
+    Returns
+    -------
+    ndarray
+        A new float array of the same shape with every entry in ``[0, 1]``.
+    """
+    arr = np.asarray(u, dtype=float)
+    if mode == "clip":
+        return np.clip(arr, 0.0, 1.0)
+    if mode == "reflect":
+        out = arr.copy()
+        bad = (arr < 0.0) | (arr > 1.0)
+        if bool(bad.any()):
+            v = np.mod(arr[bad], 2.0)
+            out[bad] = np.where(v > 1.0, 2.0 - v, v)
+        return out
+    raise ConfigError(f"unknown repair mode {mode!r}; valid modes are 'clip', 'reflect'")
+
+
 @dataclass(frozen=True, eq=False)
 class SearchSpace:
     """A box ``lower <= x <= upper`` with per-dimension names and log scaling.
@@ -231,6 +261,10 @@ class SearchSpace:
             raise ConfigError(f"unknown repair mode {mode!r}; valid modes are 'clip', 'reflect'")
         return np.where(inside, arr, self.from_unit(v))
 
+    def repair_unit(self, u: Any, mode: RepairMode = "clip") -> np.ndarray:
+        """Repair points given in unit coordinates (see :func:`repair_unit`)."""
+        return repair_unit(u, mode)
+
     # -------------------------------------------------------------- sampling
     def sample(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """``n`` points uniform in unit coordinates (log-uniform on log dims), ``(n, dim)``."""
@@ -274,5 +308,12 @@ class SearchSpace:
         allowed = {"names", "lower", "upper", "log"}
         extra = sorted(set(config) - allowed)
         if extra:
-            raise ConfigError(f"unknown search-space key(s) {extra}; valid keys are {sorted(allowed)}")
-        return cls(config["lower"], config["upper"], names=config.get("names"), log=config.get("log", False))
+            raise ConfigError(
+                f"unknown search-space key(s) {extra}; valid keys are {sorted(allowed)}"
+            )
+        return cls(
+            config["lower"],
+            config["upper"],
+            names=config.get("names"),
+            log=config.get("log", False),
+        )

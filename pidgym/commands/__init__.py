@@ -1,0 +1,1 @@
+"""Implementations of the ``pidgym`` sub-commands (one module per plant or command)."""

@@ -1,0 +1,369 @@
+"""The Delta-robot tuning task: gain space, scenario distribution, metrics and episode cost.
+
+This module holds the **one episode-cost function** of the Delta robot, shared by the
+optimisers (through :func:`pidgym.envs.base.make_fitness` or :meth:`DeltaTask.evaluate`), the
+Gymnasium environments and the RL baseline.
+
+Episode cost (:func:`delta_episode_cost`)
+-----------------------------------------
+``cost = mean over the three joints of the RMS joint tracking error in degrees`` over the whole
+trajectory at the control samples (the "RMS joint error" of the paper's Tables IV/VI averaged
+over θ1..θ3). Alternatives: ``"rms_cartesian_mm"`` (mean Cartesian RMS over x, y, z, mm) and
+``"ise_joint"`` (sum of the joints' ISE in deg²·s). A run that diverges (``|θd − θ| >`` the
+scenario's threshold, or a non-finite state) is stopped and costs
+``DIVERGED_COST + DIVERGED_COST · (1 − t_div / t_end)`` — always finite, always worse than any
+run that did not diverge (their cost is below the threshold, 28.6° by default), and worse the
+earlier it diverged, which gives optimisers a slope out of the unstable region.
+
+Gain parametrisation
+--------------------
+Standard form (eq. 22), one gain set shared by the three joints (as the paper tunes it):
+``(kp, ti, td)`` with ``Tf`` from eq. 23 (``tf="eq23"``, the default), or ``(kp, ti, td, tf)``
+(``tf="free"``); all log-scaled over :data:`DELTA_BOUNDS` (notes §4.6).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from typing import Any, Literal
+
+import gymnasium as gym
+import numpy as np
+
+from pidgym.controllers.frequency import MonjeSpec, VIOLATION_NAMES, monje_evaluate
+from pidgym.controllers.pid import PIDGains, tf_eq23
+from pidgym.envs.base import EpisodeBatch
+from pidgym.envs.delta_scenarios import DeltaScenario, make_scenario
+from pidgym.errors import ConfigError
+from pidgym.metrics import tracking
+from pidgym.optimizers.space import SearchSpace
+from pidgym.plants.delta import fk_k, stack_params
+from pidgym.sim.delta import DeltaRun, _SHARED_FIELDS, simulate_delta
+
+DELTA_BOUNDS: dict[str, tuple[float, float]] = {
+    "kp": (1.0, 1e4),
+    "ti": (1e-2, 2e3),
+    "td": (1e-4, 1.0),
+    "tf": (1e-5, 0.1),
+}
+"""Log-scaled search box of the standard-form gains (Kp in 1/s², Ti, Td, Tf in s)."""
+
+DIVERGED_COST = 1000.0
+"""Base penalty (in cost units) of a diverged run; see the module docstring."""
+
+COSTS = ("rms_joint_deg", "rms_cartesian_mm", "ise_joint")
+
+
+def delta_space(tf: Literal["eq23", "free"] = "eq23") -> SearchSpace:
+    """The standard-form gain space: ``(kp, ti, td)`` or, with ``tf="free"``, ``(kp, ti, td, tf)``."""
+    if tf not in ("eq23", "free"):
+        raise ConfigError(f"tf must be 'eq23' or 'free', got {tf!r}")
+    names = ["kp", "ti", "td"] + (["tf"] if tf == "free" else [])
+    return SearchSpace(
+        [DELTA_BOUNDS[n][0] for n in names], [DELTA_BOUNDS[n][1] for n in names], names, log=True
+    )
+
+
+def gains_from_vectors(x: np.ndarray) -> PIDGains:
+    """Standard-form rows ``(n, 3)`` = (kp, ti, td) or ``(n, 4)`` = (kp, ti, td, tf) -> gains ``(n,)``."""
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    tf = x[:, 3] if x.shape[1] == 4 else tf_eq23(x[:, 1], x[:, 2])
+    return PIDGains.standard(x[:, 0], x[:, 1], x[:, 2], tf)
+
+
+@dataclass(frozen=True)
+class DeltaRandomization:
+    """Per-episode scenario randomisation ranges (used when ``randomize=True``).
+
+    Attributes
+    ----------
+    payload_kg : (float, float)
+        Plant payload ``m4`` drawn uniformly (the controller's model keeps its own ``m4``).
+    mass_scale : (float, float)
+        Each of the plant's ``m1, m1j, m2, m3`` multiplied by an independent uniform factor.
+    """
+
+    payload_kg: tuple[float, float] = (0.0, 0.5)
+    mass_scale: tuple[float, float] = (0.8, 1.25)
+
+
+OBS_NAMES = (
+    "payload_kg",
+    "m1_ratio",
+    "m1j_ratio",
+    "m2_ratio",
+    "m3_ratio",
+    "noise_deg",
+    "disturbance_nm_1",
+    "disturbance_nm_2",
+    "disturbance_nm_3",
+    "feedforward",
+)
+"""Observation vector: the plant payload, plant/model mass ratios, noise and disturbance levels."""
+
+
+def joint_errors_deg(run: DeltaRun) -> np.ndarray:
+    """Joint tracking errors ``θd − θ`` in degrees, ``(B, T, 3)`` (NaN after divergence)."""
+    return np.rad2deg(run.reference.theta[None, :, :] - run.theta)
+
+
+def cartesian_errors_mm(run: DeltaRun, scenarios: Sequence[DeltaScenario]) -> np.ndarray:
+    """Cartesian tracking errors ``Xd − FK(θ)`` in mm, ``(B, T, 3)``, FK with each row's plant."""
+    ref = run.reference
+    B, T, _ = run.theta.shape
+    pv = stack_params([sc.plant for sc in scenarios], B)
+    finite = np.isfinite(run.theta)
+    theta_flat = np.where(finite, run.theta, ref.theta[None]).reshape(B * T, 3)
+    X = fk_k(np.ascontiguousarray(theta_flat), np.repeat(pv, T, axis=0)).reshape(B, T, 3)
+    return np.where(finite, 1e3 * (ref.X[None, :, :] - X), np.nan)
+
+
+def episode_metrics(run: DeltaRun, scenarios: Sequence[DeltaScenario]) -> tuple[dict, list]:
+    """Metrics of a batch of runs and the per-row reasons for undefined ones.
+
+    Keys (all ``(B, 3)`` unless noted): ``rms_joint_deg``, ``max_joint_deg``,
+    ``rms_cartesian_mm``, ``max_cartesian_mm`` (x, y, z), ``iae_joint_deg_s``,
+    ``ise_joint_deg2_s``, ``peak_torque_nm``, ``rms_torque_nm``; ``t_diverged_s`` (B,).
+    Rows that diverged get NaN metrics (reason "diverged at t = … s").
+    """
+    ref = run.reference
+    B, T, _ = run.theta.shape
+    valid = run.valid
+    dt = float(ref.t[1] - ref.t[0]) if T > 1 else 1.0
+    err_deg = joint_errors_deg(run)
+    err_mm = cartesian_errors_mm(run, scenarios)
+    metrics = {
+        "rms_joint_deg": tracking.rms(err_deg, valid),
+        "max_joint_deg": tracking.max_abs(err_deg, valid),
+        "rms_cartesian_mm": tracking.rms(err_mm, valid),
+        "max_cartesian_mm": tracking.max_abs(err_mm, valid),
+        "iae_joint_deg_s": tracking.iae(err_deg, dt, valid),
+        "ise_joint_deg2_s": tracking.ise(err_deg, dt, valid),
+        "peak_torque_nm": tracking.max_abs(run.tau, valid),
+        "rms_torque_nm": tracking.rms(run.tau, valid),
+    }
+    t_div = np.where(run.diverged, ref.t[np.clip(run.div_step, 0, T - 1)], np.nan)
+    metrics["t_diverged_s"] = t_div
+    reasons: list[dict[str, str]] = []
+    for i in range(B):
+        r: dict[str, str] = {}
+        if run.diverged[i]:
+            why = f"diverged at t = {t_div[i]:.4g} s"
+            for k in metrics:
+                if k != "t_diverged_s":
+                    metrics[k][i] = np.nan
+                    r[k] = why
+        else:
+            r["t_diverged_s"] = "did not diverge"
+        reasons.append(r)
+    return metrics, reasons
+
+
+def delta_episode_cost(
+    metrics: Mapping[str, np.ndarray], t_end: float, cost: str = "rms_joint_deg"
+) -> np.ndarray:
+    """The Delta episode cost ``(B,)`` from :func:`episode_metrics` (module docstring)."""
+    if cost == "rms_joint_deg":
+        c = np.mean(metrics["rms_joint_deg"], axis=1)
+    elif cost == "rms_cartesian_mm":
+        c = np.mean(metrics["rms_cartesian_mm"], axis=1)
+    elif cost == "ise_joint":
+        c = np.sum(metrics["ise_joint_deg2_s"], axis=1)
+    else:
+        raise ConfigError(f"unknown cost {cost!r}; valid: {COSTS}")
+    t_div = metrics["t_diverged_s"]
+    diverged = np.isfinite(t_div)
+    frac = np.where(diverged, np.clip(t_div / t_end, 0.0, 1.0), 1.0)
+    return np.where(diverged | ~np.isfinite(c), DIVERGED_COST * (2.0 - frac), c)
+
+
+class DeltaTask:
+    """Tuning task of the Delta robot (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : str or DeltaScenario
+        The fixed scenario (default ``"robust"``, the paper's Table VI case).
+    tf : {"eq23", "free"}
+        Tf from eq. 23 (3-D action) or searched (4-D).
+    randomize : bool
+        Draw payload and plant masses per episode (:class:`DeltaRandomization`).
+    randomization : DeltaRandomization
+        Ranges of the randomisation.
+    cost : str
+        One of :data:`COSTS`.
+    frequency : bool
+        Also compute the Monje frequency figures of every gain set (``info``/metrics).
+    spec : MonjeSpec
+        Frequency specifications for those figures.
+    """
+
+    def __init__(
+        self,
+        scenario: str | DeltaScenario = "robust",
+        tf: Literal["eq23", "free"] = "eq23",
+        randomize: bool = False,
+        randomization: DeltaRandomization | None = None,
+        cost: str = "rms_joint_deg",
+        frequency: bool = True,
+        spec: MonjeSpec | None = None,
+        **scenario_overrides: Any,
+    ) -> None:
+        if cost not in COSTS:
+            raise ConfigError(f"unknown cost {cost!r}; valid: {COSTS}")
+        if isinstance(scenario, str):
+            scenario = make_scenario(scenario, **scenario_overrides)
+        elif scenario_overrides:
+            scenario = replace(scenario, **scenario_overrides)
+        self.scenario = scenario
+        self.tf_mode = tf
+        self.space = delta_space(tf)
+        self.randomize = bool(randomize)
+        self.randomization = randomization or DeltaRandomization()
+        self.cost_name = cost
+        self.frequency = bool(frequency)
+        self.spec = spec or MonjeSpec()
+        low = np.zeros(len(OBS_NAMES), dtype=np.float32)
+        high = np.array([5.0, 5.0, 5.0, 5.0, 5.0, 5.0, 10.0, 10.0, 10.0, 1.0], dtype=np.float32)
+        self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
+
+    # -------------------------------------------------------------- contexts
+    def default_context(self) -> DeltaScenario:
+        """The fixed scenario (used for tuning)."""
+        return self.scenario
+
+    def draw_context(
+        self, rng: np.random.Generator, options: Mapping[str, Any] | None = None
+    ) -> DeltaScenario:
+        """The episode's scenario: the fixed one, randomised if asked; ``options`` may set
+        ``payload`` (kg) explicitly."""
+        sc = self.scenario
+        if self.randomize:
+            r = self.randomization
+            scale = rng.uniform(r.mass_scale[0], r.mass_scale[1], size=4)
+            m4 = float(rng.uniform(*r.payload_kg))
+            p = sc.plant
+            plant = replace(
+                p,
+                m1=p.m1 * scale[0],
+                m1j=p.m1j * scale[1],
+                m2=p.m2 * scale[2],
+                m3=p.m3 * scale[3],
+                m4=m4,
+            )
+            sc = replace(sc, plant=plant, name=f"{sc.name}+random")
+        if options:
+            unknown = sorted(set(options) - {"payload"})
+            if unknown:
+                raise ConfigError(f"unknown reset option(s) {unknown}; valid: ['payload']")
+            if "payload" in options:
+                sc = sc.with_payload(float(options["payload"]))
+        return sc
+
+    def observe(self, context: DeltaScenario) -> np.ndarray:
+        """float32 vector :data:`OBS_NAMES` describing the scenario."""
+        p, m = context.plant, context.model
+
+        def ratio(a: float, b: float) -> float:
+            return a / b if b > 0 else 1.0
+
+        obs = np.array(
+            [
+                p.m4,
+                ratio(p.m1, m.m1),
+                ratio(p.m1j, m.m1j),
+                ratio(p.m2, m.m2),
+                ratio(p.m3, m.m3),
+                context.noise_deg,
+                *context.disturbance_amplitude,
+                1.0 if context.feedforward else 0.0,
+            ],
+            dtype=np.float32,
+        )
+        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+
+    # ------------------------------------------------------------ evaluation
+    def gains(self, x: np.ndarray) -> PIDGains:
+        """Physical gain vectors ``(n, dim)`` -> :class:`PIDGains` ``(n,)``."""
+        return gains_from_vectors(self.space.check(x, "gains"))
+
+    def evaluate(
+        self,
+        gains: np.ndarray,
+        contexts: Sequence[DeltaScenario],
+        noise_seeds: Sequence[int] | np.ndarray,
+    ) -> EpisodeBatch:
+        """Simulate every row (grouped into batched calls by shared settings)."""
+        x = np.atleast_2d(self.space.check(gains, "gains"))
+        n = x.shape[0]
+        if len(contexts) != n or len(noise_seeds) != n:
+            raise ConfigError(
+                f"got {n} gain rows, {len(contexts)} contexts and {len(noise_seeds)} noise seeds"
+            )
+        return evaluate_delta(
+            gains_from_vectors(x), list(contexts), np.asarray(noise_seeds), self.cost_name,
+            self.spec if self.frequency else None,
+        )
+
+
+def _group_key(sc: DeltaScenario) -> tuple:
+    return tuple(getattr(sc, f) for f in _SHARED_FIELDS) + (id(sc.waypoints),)
+
+
+def evaluate_delta(
+    gains: PIDGains,
+    contexts: Sequence[DeltaScenario],
+    noise_seeds: np.ndarray,
+    cost: str = "rms_joint_deg",
+    spec: MonjeSpec | None = MonjeSpec(),
+    keep_series: bool = False,
+) -> EpisodeBatch:
+    """Simulate ``n`` gain sets ``(n,)`` in their scenarios and score them.
+
+    Rows sharing the path and numerical settings are simulated in one batched kernel call.
+    ``keep_series=True`` keeps the time series (``extra["runs"]``) for plotting.
+    """
+    n = len(contexts)
+    kp = np.broadcast_to(gains.kp, (n,))
+    ki = np.broadcast_to(gains.ki, (n,))
+    kd = np.broadcast_to(gains.kd, (n,))
+    tf = np.broadcast_to(gains.tf, (n,))
+    groups: dict[tuple, list[int]] = {}
+    for i, sc in enumerate(contexts):
+        groups.setdefault(_group_key(sc), []).append(i)
+    metrics: dict[str, np.ndarray] = {}
+    reasons: list[dict[str, str]] = [{} for _ in range(n)]
+    cost_arr = np.empty(n)
+    runs = []
+    for idx in groups.values():
+        sub = PIDGains.parallel(kp[idx], ki[idx], kd[idx], tf[idx])
+        scs = [contexts[i] for i in idx]
+        run = simulate_delta(sub, scs, noise_seeds[idx])
+        m, r = episode_metrics(run, scs)
+        t_end = float(run.reference.t[-1])
+        cost_arr[idx] = delta_episode_cost(m, t_end, cost)
+        for k, v in m.items():
+            if k not in metrics:
+                metrics[k] = np.full((n,) + v.shape[1:], np.nan)
+            metrics[k][idx] = v
+        for j, i in enumerate(idx):
+            reasons[i] = r[j]
+        runs.append((idx, run))
+    diverged = np.isfinite(metrics["t_diverged_s"])
+    if spec is not None:
+        g = PIDGains.parallel(kp, ki, kd, tf)
+        fr = monje_evaluate(g.kp, g.ti, g.td, g.tf, spec=spec)
+        metrics["phase_margin_deg"] = fr.phase_margin_deg
+        metrics["crossover_rad_s"] = fr.crossover_rad_s
+        metrics["max_t_db"] = fr.max_t_db
+        metrics["max_s_db"] = fr.max_s_db
+        metrics["flat_phase_j"] = fr.flat_phase_j
+        metrics["gain_margin_db"] = fr.gain_margin_db
+        metrics["delay_margin_s"] = fr.delay_margin_s
+        metrics["violations"] = fr.violations
+        metrics["frequency_feasible"] = fr.feasible
+    extra: dict[str, Any] = {"violation_names": VIOLATION_NAMES}
+    if keep_series:
+        extra["runs"] = runs
+    return EpisodeBatch(cost=cost_arr, diverged=diverged, metrics=metrics, reasons=reasons, extra=extra)

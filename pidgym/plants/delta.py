@@ -1,0 +1,996 @@
+"""Delta parallel robot: kinematics and rigid-body dynamics (Pak, Kong & Ri, Robotica 2022, §2).
+
+Conventions
+-----------
+* Base frame ``O-xyz`` at the centre of the fixed platform, ``z`` up (against gravity), ``x``
+  towards the upper arm of leg 1. Leg ``i`` sits at azimuth ``phi_i = 0, 2pi/3, 4pi/3``.
+* ``theta`` (rad) is the angle of each upper arm below the horizontal: **positive downward**
+  (notes §7). ``theta = 0`` is a horizontal upper arm.
+* The platform centre ``X = (x, y, z)`` is in metres; the workspace is below the base, ``z < 0``.
+* Batched arrays lead with the batch axis: ``theta (batch, 3)``, ``P (batch, 3)``, matrices
+  ``(batch, 3, 3)``. Never squeeze a batch of one.
+
+Fixes to the equations as printed (notes §7), all verified by FK∘IK round trips:
+
+* Inverse kinematics (eqs. 5-6) uses ``A = (d - x)/z``, ``B = (x²+y²+z²+L1²-L2²-d²)/(2z)`` in
+  chain coordinates, the **elbow-out root** ``x_J = [(d - AB) + sqrt(...)]/(1 + A²)`` and
+  ``theta = atan2(-z_J, x_J - d)`` (the printed signs are mutually inconsistent).
+* Forward kinematics maps the elbows back with ``T_i`` (eq. 8 prints ``T_i^-1``) and takes the
+  **lower** root of eq. 12, ``z = (-b - sqrt(b² - 4ac))/(2a)`` (platform below the base).
+* ``C(theta, theta_dot) theta_dot = m_p Jᵀ J̇θ̇`` with ``J̇θ̇ = -S⁻¹(|ṡ_i|² + s_iᵀ ḃ_i θ̇_i)``,
+  which is algebraically identical to eq. 16 and cheaper.
+
+Mass lumping (``DeltaParams.gravity_lumping``)
+----------------------------------------------
+The paper's inertia (eq. 15) puts ``(2/3) m2`` of each lower leg at the elbow and
+``m3 + m4 + m2/3`` on the platform; its gravity (eq. 17) puts ``m2/2`` at the elbow and
+``m3 + m4 + (3/2) m2`` on the platform. The two are inconsistent.
+
+* ``"paper"`` (default): both equations exactly as printed (notes §7 used this for all its
+  verified numbers).
+* ``"consistent"``: one mass-conserving lumping for inertia *and* gravity, each lower leg split
+  half to its elbow and half to the platform: ``I_bti = Im + L1²(m1/3 + m1j + m2/2)``,
+  ``m_p = m3 + m4 + (3/2) m2`` (eq. 17 is unchanged).
+
+The choice is packed into the parameter vector, so it affects the plant *and* any CTC model
+built from the same parameters.
+
+Packed parameters
+-----------------
+``DeltaParams.as_array()`` returns a float64 vector of length :data:`N_PARAMS`, field order::
+
+    0 R  1 r  2 L1  3 L2  4 Im  5 m1  6 m1j  7 m2  8 m3  9 m4  10 g
+    11 torque_limit (inf when None)  12 lumping code (0 = "paper", 1 = "consistent")
+
+The column indices are exported as ``I_R, I_RP (r), I_L1, I_L2, I_IM, I_M1, I_M1J, I_M2, I_M3,
+I_M4, I_G, I_TAU, I_LUMP``. Kernels take float64 ``pv`` of shape ``(batch, N_PARAMS)`` (one row
+per batch element, see :func:`stack_params`) and derive
+``d``, ``I_bt``, ``m_p`` on the fly, so editing e.g. column ``I_M4`` of ``pv`` changes the
+payload consistently.
+
+Kernels (``@kernel``; 2-D float64 inputs, NaN rows instead of exceptions)
+-----------------------------------------------------------------------
+Each kernel loops over the batch rows with scalar arithmetic and a few 3x3 scratch arrays
+allocated once per call (≈0.4 µs per row for the forward dynamics when compiled). Degenerate
+rows (unreachable pose, legs that cannot close, singular matrices, non-finite input) come back
+as NaN; every division is guarded because compiled numba raises on a scalar division by zero.
+
+* :func:`ik_k` ``(P, pv) -> theta`` inverse kinematics, NaN row when unreachable
+* :func:`fk_k` ``(theta, pv) -> P`` forward kinematics, NaN row when the legs cannot close
+* :func:`jacobian_k` ``(theta, pv) -> J (B,3,3)``, ``J = dX/dtheta`` (eq. 15)
+* :func:`jacobian_from_pose_k` ``(theta, P, pv) -> J`` (skips the FK)
+* :func:`kinematics_k` ``(theta, theta_dot, pv) -> (P, J, X_dot, Jdot_theta_dot)``
+* :func:`jdot_qdot_k` ``(theta, theta_dot, pv) -> J̇θ̇ (B,3)``
+* :func:`ik_rates_k` ``(P, X_dot, X_ddot, pv) -> (theta, theta_dot, theta_ddot)`` exact
+  differential IK, ``θ̇ = J⁻¹Ẋ``, ``θ̈ = J⁻¹(Ẍ - J̇θ̇)`` (row-wise closed form)
+* :func:`mass_matrix_k` ``(theta, pv) -> M (B,3,3)`` (eq. 15)
+* :func:`coriolis_k` ``(theta, theta_dot, pv) -> C(θ,θ̇)θ̇ (B,3)`` (eq. 16)
+* :func:`gravity_k` ``(theta, pv) -> N (B,3)`` (eq. 17)
+* :func:`dynamics_terms_k` ``(theta, theta_dot, pv) -> (M, Cθ̇, N)`` with one FK
+* :func:`forward_dynamics_k` ``(theta, theta_dot, tau, pv) -> θ̈ = M⁻¹(sat(τ) - Cθ̇ - N)``
+* :func:`forward_dynamics_ext_k` ``(theta, theta_dot, tau, tau_ext, pv)``: ``tau`` saturated at
+  the torque limit, ``tau_ext`` (a disturbance) added unsaturated
+* :func:`clip_torque_k` ``(tau, pv) -> tau`` clipped to ``±torque_limit``
+* :func:`inv3_k` ``(A) -> A⁻¹`` and :func:`solve3_k` ``(A, b) -> A⁻¹b``, closed-form 3x3
+  (aliases :data:`inv3`, :data:`solve3`)
+
+The public wrappers (:func:`inverse_kinematics`, :func:`forward_kinematics`, :func:`jacobian`,
+:func:`mass_matrix`, :func:`coriolis_times_velocity`, :func:`gravity`,
+:func:`forward_dynamics`) accept ``(3,)`` or ``(..., 3)`` arrays and a :class:`DeltaParams`,
+validate input and raise clear errors.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from pidgym._jit import kernel
+from pidgym.errors import ParameterError, ShapeError, UnreachablePoseError
+
+__all__ = [
+    "I_G",
+    "I_IM",
+    "I_L1",
+    "I_L2",
+    "I_LUMP",
+    "I_M1",
+    "I_M1J",
+    "I_M2",
+    "I_M3",
+    "I_M4",
+    "I_R",
+    "I_RP",
+    "I_TAU",
+    "N_PARAMS",
+    "DeltaParams",
+    "clip_torque_k",
+    "coriolis_k",
+    "coriolis_times_velocity",
+    "dynamics_terms_k",
+    "fk_k",
+    "forward_dynamics",
+    "forward_dynamics_ext_k",
+    "forward_dynamics_k",
+    "forward_kinematics",
+    "gravity",
+    "gravity_k",
+    "ik_k",
+    "ik_rates_k",
+    "inv3",
+    "inv3_k",
+    "inverse_kinematics",
+    "jacobian",
+    "jacobian_from_pose_k",
+    "jacobian_k",
+    "jdot_qdot_k",
+    "kinematics_k",
+    "mass_matrix",
+    "mass_matrix_k",
+    "solve3",
+    "solve3_k",
+    "stack_params",
+]
+
+# --- packed parameter layout --------------------------------------------------------------
+I_R, I_RP, I_L1, I_L2, I_IM, I_M1, I_M1J, I_M2, I_M3, I_M4, I_G, I_TAU, I_LUMP = range(13)
+N_PARAMS = 13
+_LUMPING_CODES = {"paper": 0.0, "consistent": 1.0}
+
+# Leg azimuths phi_i = 0, 2pi/3, 4pi/3 (exact cosines/sines).
+_COS = np.array([1.0, -0.5, -0.5])
+_SIN = np.array([0.0, math.sqrt(3.0) / 2.0, -math.sqrt(3.0) / 2.0])
+
+GravityLumping = Literal["paper", "consistent"]
+
+
+@dataclass(frozen=True)
+class DeltaParams:
+    """Physical parameters of the Delta robot (SI units), defaults = paper Table I.
+
+    Parameters
+    ----------
+    R : float
+        Radius of the fixed platform (m).
+    r : float
+        Radius of the mobile platform (m); ``d = R - r`` must be positive.
+    L1 : float
+        Upper-arm length (m).
+    L2 : float
+        Lower-arm (parallelogram) length (m).
+    Im : float
+        Motor-shaft inertia (kg·m²).
+    m1 : float
+        Upper-arm mass (kg), a uniform rod (inertia ``m1 L1²/3``, centre of mass at ``L1/2``).
+    m1j : float
+        Mass of the elbow joint (kg), a point mass at ``L1``.
+    m2 : float
+        Mass of one lower leg (kg), lumped at its ends (see ``gravity_lumping``).
+    m3 : float
+        Mobile platform mass (kg).
+    m4 : float
+        Payload mass (kg).
+    g : float
+        Gravitational acceleration (m/s²), along ``-z``. ``0`` gives gravity-free motion.
+    torque_limit : float or None
+        Symmetric joint torque limit (N·m) applied by :func:`forward_dynamics_k`; ``None`` = none.
+    gravity_lumping : {"paper", "consistent"}
+        Mass lumping of the lower legs, see the module docstring.
+
+    Raises
+    ------
+    ParameterError
+        Non-finite values, negative masses/inertia/gravity, non-positive lengths or torque
+        limit, ``R <= r``, or a geometry that cannot close (``d >= L1 + L2``).
+    """
+
+    R: float = 0.155  # m, fixed-platform radius
+    r: float = 0.045  # m, mobile-platform radius
+    L1: float = 0.3  # m, upper arm
+    L2: float = 0.65  # m, lower arm
+    Im: float = 1.8e-4  # kg·m², motor shaft
+    m1: float = 0.457  # kg, upper arm
+    m1j: float = 0.05  # kg, elbow joint
+    m2: float = 0.313  # kg, lower leg
+    m3: float = 0.406  # kg, mobile platform
+    m4: float = 0.1  # kg, payload
+    g: float = 9.81  # m/s²
+    torque_limit: float | None = None  # N·m, symmetric per joint; None = unlimited
+    gravity_lumping: GravityLumping = "paper"
+
+    def __post_init__(self) -> None:
+        names = ("R", "r", "L1", "L2", "Im", "m1", "m1j", "m2", "m3", "m4", "g")
+        for name in names:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(
+                value, int | float | np.integer | np.floating
+            ):
+                raise ParameterError(f"DeltaParams.{name} must be a real number, got {value!r}")
+            if not math.isfinite(float(value)):
+                raise ParameterError(f"DeltaParams.{name} must be finite, got {value!r}")
+        for name in ("R", "L1", "L2"):
+            if getattr(self, name) <= 0:
+                raise ParameterError(
+                    f"DeltaParams.{name} is a length and must be > 0 m, got {getattr(self, name)}"
+                )
+        for name in ("r", "Im", "m1", "m1j", "m2", "m3", "m4", "g"):
+            if getattr(self, name) < 0:
+                raise ParameterError(
+                    f"DeltaParams.{name} must be >= 0, got {getattr(self, name)} "
+                    "(masses, inertia, platform radius and gravity cannot be negative)"
+                )
+        if self.R <= self.r:
+            raise ParameterError(
+                f"DeltaParams needs R > r (d = R - r > 0), got R={self.R} m, r={self.r} m"
+            )
+        if self.d >= self.L1 + self.L2:
+            raise ParameterError(
+                f"geometry cannot close: d = R - r = {self.d} m >= L1 + L2 = "
+                f"{self.L1 + self.L2} m, the lower legs cannot reach the platform axis"
+            )
+        if self.torque_limit is not None:
+            lim = self.torque_limit
+            if isinstance(lim, bool) or not isinstance(lim, int | float | np.integer | np.floating):
+                raise ParameterError(f"torque_limit must be a number or None, got {lim!r}")
+            if not (math.isfinite(float(lim)) and lim > 0):
+                raise ParameterError(f"torque_limit must be finite and > 0 N·m, got {lim!r}")
+        if self.gravity_lumping not in _LUMPING_CODES:
+            raise ParameterError(
+                f"gravity_lumping must be one of {sorted(_LUMPING_CODES)}, "
+                f"got {self.gravity_lumping!r}"
+            )
+
+    @property
+    def d(self) -> float:
+        """``R - r`` (m): offset of the shoulder axes after moving the legs to the centre."""
+        return self.R - self.r
+
+    @classmethod
+    def table_i(cls, **overrides: Any) -> DeltaParams:
+        """Paper Table I (nominal masses, m4 = 0.1 kg); keyword overrides allowed."""
+        return cls(**overrides)
+
+    @classmethod
+    def table_v(cls, **overrides: Any) -> DeltaParams:
+        """Table I geometry and ``Im`` with the Table V "real" masses (robustness scenario)."""
+        values: dict[str, Any] = {"m1": 0.357, "m1j": 0.1, "m2": 0.353, "m3": 0.456, "m4": 0.3}
+        values.update(overrides)
+        return cls(**values)
+
+    def with_payload(self, m4: float) -> DeltaParams:
+        """Copy with payload mass ``m4`` (kg)."""
+        return dataclasses.replace(self, m4=m4)
+
+    def replace(self, **changes: Any) -> DeltaParams:
+        """Copy with fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+    def as_array(self) -> np.ndarray:
+        """Packed float64 vector, shape ``(N_PARAMS,)``; field order in the module docstring."""
+        lim = math.inf if self.torque_limit is None else float(self.torque_limit)
+        return np.array(
+            [
+                self.R,
+                self.r,
+                self.L1,
+                self.L2,
+                self.Im,
+                self.m1,
+                self.m1j,
+                self.m2,
+                self.m3,
+                self.m4,
+                self.g,
+                lim,
+                _LUMPING_CODES[self.gravity_lumping],
+            ],
+            dtype=np.float64,
+        )
+
+    @property
+    def arm_inertia(self) -> float:
+        """``I_bti`` of eq. 15 (kg·m²) for this lumping."""
+        elbow = 2.0 / 3.0 if self.gravity_lumping == "paper" else 0.5
+        return self.Im + self.L1**2 * (self.m1 / 3.0 + self.m1j + elbow * self.m2)
+
+    @property
+    def platform_mass_inertial(self) -> float:
+        """``m_p`` of eqs. 15-16 (kg) for this lumping."""
+        share = 1.0 / 3.0 if self.gravity_lumping == "paper" else 1.5
+        return self.m3 + self.m4 + share * self.m2
+
+
+def stack_params(
+    params: DeltaParams | list[DeltaParams] | tuple[DeltaParams, ...], batch: int
+) -> np.ndarray:
+    """Packed parameters ``(batch, N_PARAMS)``: one params object repeated, or one per row."""
+    if isinstance(params, DeltaParams):
+        return np.tile(params.as_array(), (batch, 1))
+    rows = [p.as_array() for p in params]
+    if len(rows) != batch:
+        raise ShapeError(f"got {len(rows)} DeltaParams for a batch of {batch}; pass one per row")
+    return np.stack(rows)
+
+
+# =========================================================================================
+# Kernels
+#
+# Every batched kernel loops over rows and calls row helpers that work on scalars and on a
+# few 3x3 scratch arrays allocated once per call, so the compiled code allocates almost
+# nothing per row. Every division is guarded (numba raises on a scalar division by zero):
+# degenerate rows become NaN instead.
+# =========================================================================================
+
+
+@kernel
+def _inv3_into(A, out):
+    """``out = A⁻¹`` for one 3x3 matrix (adjugate); all-NaN when ``det A == 0``."""
+    a = A[0, 0]
+    b = A[0, 1]
+    c = A[0, 2]
+    d = A[1, 0]
+    e = A[1, 1]
+    f = A[1, 2]
+    g = A[2, 0]
+    h = A[2, 1]
+    k = A[2, 2]
+    c00 = e * k - f * h
+    c01 = f * g - d * k
+    c02 = d * h - e * g
+    det = a * c00 + b * c01 + c * c02
+    if det == 0.0 or not math.isfinite(det):
+        for i in range(3):
+            for j in range(3):
+                out[i, j] = math.nan
+        return
+    r = 1.0 / det
+    out[0, 0] = c00 * r
+    out[1, 0] = c01 * r
+    out[2, 0] = c02 * r
+    out[0, 1] = (c * h - b * k) * r
+    out[1, 1] = (a * k - c * g) * r
+    out[2, 1] = (b * g - a * h) * r
+    out[0, 2] = (b * f - c * e) * r
+    out[1, 2] = (c * d - a * f) * r
+    out[2, 2] = (a * e - b * d) * r
+
+
+@kernel
+def _solve3_into(A, u, v, w, out):
+    """``out = A⁻¹ (u, v, w)`` for one 3x3 matrix (Cramer); all-NaN when ``det A == 0``."""
+    a = A[0, 0]
+    b = A[0, 1]
+    c = A[0, 2]
+    d = A[1, 0]
+    e = A[1, 1]
+    f = A[1, 2]
+    g = A[2, 0]
+    h = A[2, 1]
+    k = A[2, 2]
+    c00 = e * k - f * h
+    c01 = f * g - d * k
+    c02 = d * h - e * g
+    det = a * c00 + b * c01 + c * c02
+    if det == 0.0 or not math.isfinite(det):
+        out[0] = math.nan
+        out[1] = math.nan
+        out[2] = math.nan
+        return
+    r = 1.0 / det
+    out[0] = (u * c00 + v * (c * h - b * k) + w * (b * f - c * e)) * r
+    out[1] = (u * c01 + v * (a * k - c * g) + w * (c * d - a * f)) * r
+    out[2] = (u * c02 + v * (b * g - a * h) + w * (a * e - b * d)) * r
+
+
+@kernel
+def inv3_k(A):
+    """Inverse of each 3x3 matrix, ``A (B,3,3) -> (B,3,3)``; NaN for singular matrices."""
+    out = np.empty_like(A)
+    for b in range(A.shape[0]):
+        _inv3_into(A[b], out[b])
+    return out
+
+
+@kernel
+def solve3_k(A, rhs):
+    """Solve ``A x = rhs`` per row, ``A (B,3,3)``, ``rhs (B,3) -> x (B,3)``; NaN if singular."""
+    out = np.empty_like(rhs)
+    for b in range(A.shape[0]):
+        _solve3_into(A[b], rhs[b, 0], rhs[b, 1], rhs[b, 2], out[b])
+    return out
+
+
+@kernel
+def _mass_coefficients(pv, b):
+    """Row ``b``: ``(I_bti, m_p, m_pg, k_arm)`` = arm inertia (kg·m²), inertial and
+    gravitational platform mass (kg), arm gravity coefficient ``L1 (m1/2 + m1j + m2/2) g``."""
+    L1 = pv[b, I_L1]
+    m2 = pv[b, I_M2]
+    if pv[b, I_LUMP] > 0.5:  # "consistent"
+        elbow = 0.5
+        share = 1.5
+    else:  # "paper": eq. 15 as printed
+        elbow = 2.0 / 3.0
+        share = 1.0 / 3.0
+    ibt = pv[b, I_IM] + L1 * L1 * (pv[b, I_M1] / 3.0 + pv[b, I_M1J] + elbow * m2)
+    mp = pv[b, I_M3] + pv[b, I_M4] + share * m2
+    mpg = pv[b, I_M3] + pv[b, I_M4] + 1.5 * m2
+    karm = L1 * (0.5 * pv[b, I_M1] + pv[b, I_M1J] + 0.5 * m2) * pv[b, I_G]
+    return ibt, mp, mpg, karm
+
+
+@kernel
+def _ik_row(P, pv, b, theta):
+    """``theta[b] = IK(P[b])``; NaN row when unreachable, non-finite or ``z >= 0``."""
+    X = P[b, 0]
+    Y = P[b, 1]
+    Z = P[b, 2]
+    if not (math.isfinite(X) and math.isfinite(Y) and math.isfinite(Z) and Z < 0.0):
+        theta[b, 0] = math.nan
+        theta[b, 1] = math.nan
+        theta[b, 2] = math.nan
+        return
+    d = pv[b, I_R] - pv[b, I_RP]
+    L1 = pv[b, I_L1]
+    L2 = pv[b, I_L2]
+    for i in range(3):
+        x = _COS[i] * X + _SIN[i] * Y  # chain coordinates, T_i^-1 P (eq. 1)
+        y = -_SIN[i] * X + _COS[i] * Y
+        A = (d - x) / Z
+        Bc = (x * x + y * y + Z * Z + L1 * L1 - L2 * L2 - d * d) / (2.0 * Z)
+        q = A * d + Bc
+        disc = (1.0 + A * A) * L1 * L1 - q * q
+        if not disc >= 0.0:
+            theta[b, 0] = math.nan
+            theta[b, 1] = math.nan
+            theta[b, 2] = math.nan
+            return
+        xj = ((d - A * Bc) + math.sqrt(disc)) / (1.0 + A * A)  # elbow-out root
+        zj = A * xj + Bc
+        theta[b, i] = math.atan2(-zj, xj - d)
+
+
+@kernel
+def ik_k(P, pv):
+    """Inverse kinematics, ``P (B,3)`` m -> ``theta (B,3)`` rad (elbow-out, positive down).
+
+    A row is all-NaN when the pose is non-finite, not strictly below the base (``z >= 0``), or
+    outside the workspace for any leg (negative discriminant of eq. 5).
+    """
+    theta = np.empty(P.shape)
+    for b in range(P.shape[0]):
+        _ik_row(P, pv, b, theta)
+    return theta
+
+
+@kernel
+def _new_work():
+    """Scratch for the row helpers: ``(W33 (7,3,3), W3 (2,3))``; see :func:`_kinematics_row`."""
+    return np.empty((7, 3, 3)), np.empty((2, 3))
+
+
+@kernel
+def _elbows_row(theta, pv, b, E, T):
+    """Row ``b``: ``E[i]`` = elbow J_i in the base frame (eqs. 7-8 with ``T_i``) and
+    ``T[i] = (sin θ_i, cos θ_i, ·)``."""
+    d = pv[b, I_R] - pv[b, I_RP]
+    L1 = pv[b, I_L1]
+    for i in range(3):
+        sn = math.sin(theta[b, i])
+        cs = math.cos(theta[b, i])
+        T[i, 0] = sn
+        T[i, 1] = cs
+        rad = d + L1 * cs
+        E[i, 0] = _COS[i] * rad
+        E[i, 1] = _SIN[i] * rad
+        E[i, 2] = -L1 * sn
+
+
+@kernel
+def _fk_row(theta, pv, b, E, T, P):
+    """``P[b] = FK(theta[b])`` (lower root), filling ``E``, ``T`` as :func:`_elbows_row`.
+
+    Returns False and writes a NaN row when ``theta[b]`` is non-finite or the legs cannot close.
+    """
+    if not (
+        math.isfinite(theta[b, 0]) and math.isfinite(theta[b, 1]) and math.isfinite(theta[b, 2])
+    ):
+        for i in range(3):
+            P[b, i] = math.nan
+            T[i, 0] = math.nan
+            T[i, 1] = math.nan
+            for k in range(3):
+                E[i, k] = math.nan
+        return False
+    _elbows_row(theta, pv, b, E, T)
+    L2 = pv[b, I_L2]
+    x1 = E[0, 0]
+    y1 = E[0, 1]
+    z1 = E[0, 2]
+    a11 = E[1, 0] - x1
+    a12 = E[1, 1] - y1
+    c1 = E[1, 2] - z1
+    a21 = E[2, 0] - x1
+    a22 = E[2, 1] - y1
+    c2 = E[2, 2] - z1
+    rho1 = x1 * x1 + y1 * y1 + z1 * z1
+    e1 = 0.5 * (E[1, 0] * E[1, 0] + E[1, 1] * E[1, 1] + E[1, 2] * E[1, 2] - rho1)
+    e2 = 0.5 * (E[2, 0] * E[2, 0] + E[2, 1] * E[2, 1] + E[2, 2] * E[2, 2] - rho1)
+    det = a11 * a22 - a12 * a21  # the paper's denominator, with the opposite sign
+    disc = -1.0
+    K1 = H1 = K2 = H2 = qa = qb = 0.0
+    if det != 0.0:
+        K1 = (a12 * c2 - a22 * c1) / det  # x = K1 z + H1 (eq. 11)
+        H1 = (e1 * a22 - a12 * e2) / det
+        K2 = (a21 * c1 - a11 * c2) / det  # y = K2 z + H2
+        H2 = (a11 * e2 - a21 * e1) / det
+        qa = 1.0 + K1 * K1 + K2 * K2
+        qb = 2.0 * (K1 * (H1 - x1) + K2 * (H2 - y1) - z1)
+        hx = H1 - x1
+        hy = H2 - y1
+        qc = hx * hx + hy * hy + z1 * z1 - L2 * L2
+        disc = qb * qb - 4.0 * qa * qc
+    if not disc >= 0.0:
+        P[b, 0] = math.nan
+        P[b, 1] = math.nan
+        P[b, 2] = math.nan
+        return False
+    z = (-qb - math.sqrt(disc)) / (2.0 * qa)  # lower root (notes §7; eq. 13 prints "+")
+    P[b, 0] = K1 * z + H1
+    P[b, 1] = K2 * z + H2
+    P[b, 2] = z
+    return True
+
+
+@kernel
+def fk_k(theta, pv):
+    """Forward kinematics, ``theta (B,3)`` rad -> ``P (B,3)`` m, lower root (below the base).
+
+    A row is all-NaN when ``theta`` is non-finite or the three spheres of radius ``L2`` around
+    the elbows do not intersect.
+    """
+    P = np.empty(theta.shape)
+    W33, W3 = _new_work()
+    for b in range(theta.shape[0]):
+        _fk_row(theta, pv, b, W33[0], W33[1], P)
+    return P
+
+
+@kernel
+def _legs_row(P, pv, b, E, T, S, Bv, Bp):
+    """Leg vectors of eq. 15 for row ``b`` (``E``, ``T`` from :func:`_elbows_row`): rows
+    ``S[i] = s_i = X - J_i``, ``Bv[i] = b_i = T_i(L1 sin, 0, L1 cos)`` and
+    ``Bp[i] = db_i/dθ_i = T_i(L1 cos, 0, -L1 sin)`` (so ``ḃ_i = Bp[i] θ̇_i``)."""
+    L1 = pv[b, I_L1]
+    for i in range(3):
+        sn = L1 * T[i, 0]
+        cs = L1 * T[i, 1]
+        S[i, 0] = P[b, 0] - E[i, 0]
+        S[i, 1] = P[b, 1] - E[i, 1]
+        S[i, 2] = P[b, 2] - E[i, 2]
+        Bv[i, 0] = _COS[i] * sn
+        Bv[i, 1] = _SIN[i] * sn
+        Bv[i, 2] = cs
+        Bp[i, 0] = _COS[i] * cs
+        Bp[i, 1] = _SIN[i] * cs
+        Bp[i, 2] = -sn
+
+
+@kernel
+def _jacobian_row(S, Bv, Sinv, J):
+    """``J = -S⁻¹ diag(s_iᵀ b_i)`` (eq. 15) into the 3x3 scratch ``J``; ``Sinv = S⁻¹``."""
+    _inv3_into(S, Sinv)
+    for j in range(3):
+        dj = S[j, 0] * Bv[j, 0] + S[j, 1] * Bv[j, 1] + S[j, 2] * Bv[j, 2]
+        for i in range(3):
+            J[i, j] = -Sinv[i, j] * dj
+
+
+@kernel
+def _kinematics_row(theta, theta_dot, pv, b, W33, W3, P):
+    """Row ``b`` kinematics: writes ``P[b]`` and the scratch ``W33 = [E, S, b_i, db_i/dθ_i, J,
+    S⁻¹, trig]`` (rows per leg) and ``W3 = [Ẋ, J̇θ̇]``.
+
+    ``J̇θ̇ = -S⁻¹ r`` with ``r_i = |ṡ_i|² + s_iᵀ ḃ_i θ̇_i``, ``ṡ_i = Ẋ + b_i θ̇_i``
+    (differentiate ``s_iᵀ ṡ_i = 0`` once more).
+    """
+    E = W33[0]
+    S = W33[1]
+    Bv = W33[2]
+    Bp = W33[3]
+    J = W33[4]
+    Sinv = W33[5]
+    Xd = W3[0]
+    jd = W3[1]
+    T = W33[6]
+    _fk_row(theta, pv, b, E, T, P)
+    _legs_row(P, pv, b, E, T, S, Bv, Bp)
+    _jacobian_row(S, Bv, Sinv, J)
+    w0 = theta_dot[b, 0]
+    w1 = theta_dot[b, 1]
+    w2 = theta_dot[b, 2]
+    for k in range(3):
+        Xd[k] = J[k, 0] * w0 + J[k, 1] * w1 + J[k, 2] * w2
+    r0 = 0.0
+    r1 = 0.0
+    r2 = 0.0
+    for i in range(3):
+        w = theta_dot[b, i]
+        sd0 = Xd[0] + Bv[i, 0] * w
+        sd1 = Xd[1] + Bv[i, 1] * w
+        sd2 = Xd[2] + Bv[i, 2] * w
+        sbp = S[i, 0] * Bp[i, 0] + S[i, 1] * Bp[i, 1] + S[i, 2] * Bp[i, 2]
+        ri = sd0 * sd0 + sd1 * sd1 + sd2 * sd2 + sbp * w * w
+        if i == 0:
+            r0 = ri
+        elif i == 1:
+            r1 = ri
+        else:
+            r2 = ri
+    for k in range(3):
+        jd[k] = -(Sinv[k, 0] * r0 + Sinv[k, 1] * r1 + Sinv[k, 2] * r2)
+
+
+@kernel
+def kinematics_k(theta, theta_dot, pv):
+    """Pose, Jacobian, velocity and ``J̇θ̇``: ``(P (B,3), J (B,3,3), X_dot (B,3), Jdqd (B,3))``.
+
+    ``J̇θ̇ = -S⁻¹ r`` with ``r_i = |ṡ_i|² + s_iᵀ ḃ_i θ̇_i``, ``ṡ_i = Jθ̇ + b_i θ̇_i``
+    (differentiate ``s_iᵀ ṡ_i = 0`` once more). NaN rows where FK fails.
+    """
+    nb = theta.shape[0]
+    P = np.empty((nb, 3))
+    J = np.empty((nb, 3, 3))
+    Xd = np.empty((nb, 3))
+    jdqd = np.empty((nb, 3))
+    W33, W3 = _new_work()
+    Jw = W33[4]
+    for b in range(nb):
+        _kinematics_row(theta, theta_dot, pv, b, W33, W3, P)
+        for i in range(3):
+            Xd[b, i] = W3[0, i]
+            jdqd[b, i] = W3[1, i]
+            for j in range(3):
+                J[b, i, j] = Jw[i, j]
+    return P, J, Xd, jdqd
+
+
+@kernel
+def jacobian_from_pose_k(theta, P, pv):
+    """Jacobian ``J = dX/dtheta (B,3,3)`` at joint angles ``theta`` with known pose ``P``."""
+    nb = theta.shape[0]
+    J = np.empty((nb, 3, 3))
+    W33, _ = _new_work()
+    E = W33[0]
+    S = W33[1]
+    Bv = W33[2]
+    Bp = W33[3]
+    Jw = W33[4]
+    Sinv = W33[5]
+    T = W33[6]
+    for b in range(nb):
+        _elbows_row(theta, pv, b, E, T)
+        _legs_row(P, pv, b, E, T, S, Bv, Bp)
+        _jacobian_row(S, Bv, Sinv, Jw)
+        for i in range(3):
+            for j in range(3):
+                J[b, i, j] = Jw[i, j]
+    return J
+
+
+@kernel
+def jacobian_k(theta, pv):
+    """Jacobian ``J = dX/dtheta (B,3,3)`` in m/rad (eq. 15); NaN rows where FK fails."""
+    _, J, _, _ = kinematics_k(theta, np.zeros(theta.shape), pv)
+    return J
+
+
+@kernel
+def jdot_qdot_k(theta, theta_dot, pv):
+    """``J̇(θ, θ̇) θ̇ (B,3)`` in m/s², the velocity-product part of the platform acceleration."""
+    _, _, _, jdqd = kinematics_k(theta, theta_dot, pv)
+    return jdqd
+
+
+@kernel
+def ik_rates_k(P, X_dot, X_ddot, pv):
+    """Exact differential IK: ``(theta, theta_dot, theta_ddot)``, each ``(B,3)``.
+
+    Row-wise closed form of ``θ̇ = J⁻¹Ẋ`` and ``θ̈ = J⁻¹(Ẍ - J̇θ̇)``: since ``J = -S⁻¹D``,
+    ``θ̇_i = -s_iᵀẊ / (s_iᵀb_i)`` and ``θ̈_i = -(s_iᵀẌ + |ṡ_i|² + s_iᵀḃ_iθ̇_i) / (s_iᵀb_i)``.
+    NaN where IK fails or at a leg singularity ``s_iᵀ b_i = 0``.
+    """
+    nb = P.shape[0]
+    theta = np.empty((nb, 3))
+    qd = np.empty((nb, 3))
+    qdd = np.empty((nb, 3))
+    W33, _ = _new_work()
+    E = W33[0]
+    S = W33[1]
+    Bv = W33[2]
+    Bp = W33[3]
+    T = W33[6]
+    for b in range(nb):
+        _ik_row(P, pv, b, theta)
+        _elbows_row(theta, pv, b, E, T)
+        _legs_row(P, pv, b, E, T, S, Bv, Bp)
+        for i in range(3):
+            sb = S[i, 0] * Bv[i, 0] + S[i, 1] * Bv[i, 1] + S[i, 2] * Bv[i, 2]
+            if not (sb != 0.0 and math.isfinite(sb)):
+                qd[b, i] = math.nan
+                qdd[b, i] = math.nan
+                continue
+            sx = S[i, 0] * X_dot[b, 0] + S[i, 1] * X_dot[b, 1] + S[i, 2] * X_dot[b, 2]
+            w = -sx / sb
+            sd0 = X_dot[b, 0] + Bv[i, 0] * w
+            sd1 = X_dot[b, 1] + Bv[i, 1] * w
+            sd2 = X_dot[b, 2] + Bv[i, 2] * w
+            sbp = S[i, 0] * Bp[i, 0] + S[i, 1] * Bp[i, 1] + S[i, 2] * Bp[i, 2]
+            sa = S[i, 0] * X_ddot[b, 0] + S[i, 1] * X_ddot[b, 1] + S[i, 2] * X_ddot[b, 2]
+            qd[b, i] = w
+            qdd[b, i] = -(sa + sd0 * sd0 + sd1 * sd1 + sd2 * sd2 + sbp * w * w) / sb
+    return theta, qd, qdd
+
+
+@kernel
+def _terms_row(theta, pv, b, J, jd, M, cqd, N):
+    """Row ``b`` from ``J`` (3x3) and ``jd = J̇θ̇`` (3,): ``M = I_bt + m_p JᵀJ`` (eq. 15),
+    ``cqd = m_p Jᵀ J̇θ̇`` (eq. 16), ``N = m_pg g Jᵀe_z - k_arm cos θ`` (eq. 17), into the
+    scratch ``M (3,3)``, ``cqd (3,)``, ``N (3,)``."""
+    ibt, mp, mpg, karm = _mass_coefficients(pv, b)
+    g = pv[b, I_G]
+    for i in range(3):
+        for j in range(3):
+            M[i, j] = mp * (J[0, i] * J[0, j] + J[1, i] * J[1, j] + J[2, i] * J[2, j])
+        M[i, i] += ibt
+        cqd[i] = mp * (J[0, i] * jd[0] + J[1, i] * jd[1] + J[2, i] * jd[2])
+        N[i] = mpg * g * J[2, i] - karm * math.cos(theta[b, i])
+
+
+@kernel
+def dynamics_terms_k(theta, theta_dot, pv):
+    """``(M (B,3,3), C(θ,θ̇)θ̇ (B,3), N (B,3))`` sharing one FK and Jacobian (for CTC)."""
+    nb = theta.shape[0]
+    P = np.empty((nb, 3))
+    M = np.empty((nb, 3, 3))
+    cqd = np.empty((nb, 3))
+    N = np.empty((nb, 3))
+    W33, W3 = _new_work()
+    Mw = np.empty((3, 3))
+    V = np.empty((2, 3))
+    for b in range(nb):
+        _kinematics_row(theta, theta_dot, pv, b, W33, W3, P)
+        _terms_row(theta, pv, b, W33[4], W3[1], Mw, V[0], V[1])
+        for i in range(3):
+            cqd[b, i] = V[0, i]
+            N[b, i] = V[1, i]
+            for j in range(3):
+                M[b, i, j] = Mw[i, j]
+    return M, cqd, N
+
+
+@kernel
+def mass_matrix_k(theta, pv):
+    """Mass matrix ``M(theta) (B,3,3)`` in kg·m² (eq. 15)."""
+    M, _, _ = dynamics_terms_k(theta, np.zeros(theta.shape), pv)
+    return M
+
+
+@kernel
+def coriolis_k(theta, theta_dot, pv):
+    """Velocity-product torque ``C(θ,θ̇)θ̇ = m_p Jᵀ J̇θ̇ (B,3)`` in N·m (eq. 16)."""
+    _, cqd, _ = dynamics_terms_k(theta, theta_dot, pv)
+    return cqd
+
+
+@kernel
+def gravity_k(theta, pv):
+    """Gravity torque ``N(theta) (B,3)`` in N·m (eq. 17)."""
+    _, _, N = dynamics_terms_k(theta, np.zeros(theta.shape), pv)
+    return N
+
+
+@kernel
+def clip_torque_k(tau, pv):
+    """``tau (B,3)`` clipped to ``±torque_limit`` of each row (no-op when the limit is inf)."""
+    out = np.empty(tau.shape)
+    for b in range(tau.shape[0]):
+        lim = pv[b, I_TAU]
+        for j in range(3):
+            out[b, j] = min(max(tau[b, j], -lim), lim)
+    return out
+
+
+@kernel
+def forward_dynamics_ext_k(theta, theta_dot, tau, tau_ext, pv):
+    """``θ̈ = M⁻¹(sat(τ) + τ_ext - Cθ̇ - N) (B,3)`` rad/s²: motor torque ``tau`` saturated at
+    the torque limit, external torque ``tau_ext`` (a disturbance) added as is. NaN rows where
+    FK fails."""
+    nb = theta.shape[0]
+    P = np.empty((nb, 3))
+    acc = np.empty((nb, 3))
+    W33, W3 = _new_work()
+    Mw = np.empty((3, 3))
+    V = np.empty((3, 3))
+    for b in range(nb):
+        _kinematics_row(theta, theta_dot, pv, b, W33, W3, P)
+        _terms_row(theta, pv, b, W33[4], W3[1], Mw, V[0], V[1])
+        lim = pv[b, I_TAU]
+        r0 = min(max(tau[b, 0], -lim), lim) + tau_ext[b, 0] - V[0, 0] - V[1, 0]
+        r1 = min(max(tau[b, 1], -lim), lim) + tau_ext[b, 1] - V[0, 1] - V[1, 1]
+        r2 = min(max(tau[b, 2], -lim), lim) + tau_ext[b, 2] - V[0, 2] - V[1, 2]
+        _solve3_into(Mw, r0, r1, r2, V[2])
+        acc[b, 0] = V[2, 0]
+        acc[b, 1] = V[2, 1]
+        acc[b, 2] = V[2, 2]
+    return acc
+
+
+@kernel
+def forward_dynamics_k(theta, theta_dot, tau, pv):
+    """``θ̈ = M⁻¹(sat(τ) - Cθ̇ - N) (B,3)`` rad/s² (eq. 14 solved for θ̈)."""
+    return forward_dynamics_ext_k(theta, theta_dot, tau, np.zeros(tau.shape), pv)
+
+
+inv3 = inv3_k
+solve3 = solve3_k
+
+
+# =========================================================================================
+# Public wrappers
+# =========================================================================================
+
+
+def _as_rows(value: Any, name: str, finite_error: type[Exception] = ValueError):
+    """``(3,)``/``(..., 3)`` -> contiguous float64 ``(B, 3)`` plus the leading shape."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be a numeric array of shape (3,) or (..., 3)") from exc
+    if arr.ndim == 0 or arr.shape[-1] != 3:
+        raise ShapeError(f"{name} has shape {arr.shape}, expected (3,) or (..., 3)")
+    lead = arr.shape[:-1]
+    rows = np.ascontiguousarray(arr.reshape(-1, 3))
+    bad = ~np.all(np.isfinite(rows), axis=1)
+    if np.any(bad):
+        idx = np.flatnonzero(bad)
+        raise finite_error(
+            f"{name} must be finite; {idx.size} row(s) are not, first at flat index "
+            f"{int(idx[0])}: {rows[idx[0]].tolist()}"
+        )
+    return rows, lead
+
+
+def _check_params(params: Any) -> None:
+    if not isinstance(params, DeltaParams):
+        raise TypeError(f"params must be a DeltaParams, got {type(params).__name__}")
+
+
+def _format_rows(rows: np.ndarray, idx: np.ndarray, limit: int = 3) -> str:
+    shown = ", ".join(
+        f"#{int(i)} ({rows[i, 0]:.6g}, {rows[i, 1]:.6g}, {rows[i, 2]:.6g})" for i in idx[:limit]
+    )
+    more = f" and {idx.size - limit} more" if idx.size > limit else ""
+    return shown + more
+
+
+def inverse_kinematics(P: Any, params: DeltaParams) -> np.ndarray:
+    """Joint angles (rad, positive down, elbow-out) reaching platform position(s) ``P`` (m).
+
+    Parameters
+    ----------
+    P : array_like, shape (3,) or (..., 3)
+        Platform centre in the base frame (m), ``z < 0``.
+    params : DeltaParams
+
+    Returns
+    -------
+    ndarray, same shape as ``P``
+
+    Raises
+    ------
+    UnreachablePoseError
+        If any pose is non-finite, not below the base or outside the workspace; the message
+        lists the first offending poses (flat index and coordinates).
+    """
+    _check_params(params)
+    rows, lead = _as_rows(P, "P", UnreachablePoseError)
+    theta = ik_k(rows, stack_params(params, rows.shape[0]))
+    bad = np.flatnonzero(~np.isfinite(theta[:, 0]))
+    if bad.size:
+        raise UnreachablePoseError(
+            f"{bad.size} pose(s) outside the Delta workspace (z must be < 0 and each lower leg "
+            f"of length L2={params.L2} m must reach its upper arm): {_format_rows(rows, bad)}"
+        )
+    return theta.reshape(lead + (3,))
+
+
+def forward_kinematics(theta: Any, params: DeltaParams) -> np.ndarray:
+    """Platform position (m) for joint angles ``theta`` (rad), lower assembly mode.
+
+    Raises
+    ------
+    UnreachablePoseError
+        If the legs cannot close for some ``theta`` (the message names them).
+    """
+    _check_params(params)
+    rows, lead = _as_rows(theta, "theta")
+    P = fk_k(rows, stack_params(params, rows.shape[0]))
+    bad = np.flatnonzero(~np.isfinite(P[:, 0]))
+    if bad.size:
+        raise UnreachablePoseError(
+            f"{bad.size} joint configuration(s) cannot be assembled (lower legs too short): "
+            f"{_format_rows(rows, bad)} rad"
+        )
+    return P.reshape(lead + (3,))
+
+
+def _fk_checked(rows: np.ndarray, pv: np.ndarray) -> None:
+    P = fk_k(rows, pv)
+    bad = np.flatnonzero(~np.isfinite(P[:, 0]))
+    if bad.size:
+        raise UnreachablePoseError(
+            f"{bad.size} joint configuration(s) cannot be assembled: {_format_rows(rows, bad)} rad"
+        )
+
+
+def jacobian(theta: Any, params: DeltaParams) -> np.ndarray:
+    """``J = dX/dtheta``, shape ``(..., 3, 3)`` (m/rad), eq. 15."""
+    _check_params(params)
+    rows, lead = _as_rows(theta, "theta")
+    pv = stack_params(params, rows.shape[0])
+    _fk_checked(rows, pv)
+    return jacobian_k(rows, pv).reshape(lead + (3, 3))
+
+
+def mass_matrix(theta: Any, params: DeltaParams) -> np.ndarray:
+    """Mass matrix ``M(theta)``, shape ``(..., 3, 3)`` (kg·m²), eq. 15."""
+    _check_params(params)
+    rows, lead = _as_rows(theta, "theta")
+    pv = stack_params(params, rows.shape[0])
+    _fk_checked(rows, pv)
+    return mass_matrix_k(rows, pv).reshape(lead + (3, 3))
+
+
+def coriolis_times_velocity(theta: Any, theta_dot: Any, params: DeltaParams) -> np.ndarray:
+    """``C(θ,θ̇)θ̇``, shape ``(..., 3)`` (N·m), eq. 16 in the form ``m_p Jᵀ J̇θ̇``."""
+    _check_params(params)
+    rows, lead = _as_rows(theta, "theta")
+    vel, lead_v = _as_rows(theta_dot, "theta_dot")
+    if lead_v != lead:
+        raise ShapeError(f"theta {lead + (3,)} and theta_dot {lead_v + (3,)} shapes differ")
+    pv = stack_params(params, rows.shape[0])
+    _fk_checked(rows, pv)
+    return coriolis_k(rows, vel, pv).reshape(lead + (3,))
+
+
+def gravity(theta: Any, params: DeltaParams) -> np.ndarray:
+    """Gravity torque ``N(theta)``, shape ``(..., 3)`` (N·m), eq. 17."""
+    _check_params(params)
+    rows, lead = _as_rows(theta, "theta")
+    pv = stack_params(params, rows.shape[0])
+    _fk_checked(rows, pv)
+    return gravity_k(rows, pv).reshape(lead + (3,))
+
+
+def forward_dynamics(theta: Any, theta_dot: Any, tau: Any, params: DeltaParams) -> np.ndarray:
+    """Joint accelerations ``θ̈ = M⁻¹(sat(τ) - Cθ̇ - N)``, shape ``(..., 3)`` (rad/s²).
+
+    ``tau`` (N·m) is clipped to ``±params.torque_limit`` when a limit is set.
+    """
+    _check_params(params)
+    rows, lead = _as_rows(theta, "theta")
+    vel, lead_v = _as_rows(theta_dot, "theta_dot")
+    trq, lead_t = _as_rows(tau, "tau")
+    if lead_v != lead or lead_t != lead:
+        raise ShapeError(
+            f"theta {lead + (3,)}, theta_dot {lead_v + (3,)} and tau {lead_t + (3,)} must "
+            "have the same shape"
+        )
+    pv = stack_params(params, rows.shape[0])
+    _fk_checked(rows, pv)
+    return forward_dynamics_k(rows, vel, trq, pv).reshape(lead + (3,))

@@ -1,0 +1,93 @@
+"""A third-party optimiser found through a real entry point (group ``pidgym.optimizers``).
+
+The fixture copies ``tests/plugin_pkg`` to a temporary folder and ``pip install``s it into the
+running environment (``--no-deps --no-build-isolation --no-index``: no network, a few
+seconds), then the registry must find ``example-es`` by name and the plug-in must pass the same
+conformance checks as the built-ins. The package is uninstalled afterwards unless it was
+already installed. Skipped only if pip itself is unavailable.
+"""
+
+from __future__ import annotations
+
+import importlib
+import shutil
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pytest
+import test_optimizers_conformance as conf
+
+from pidgym.optimizers import available_optimizers, minimize, unregister_optimizer
+from pidgym.optimizers.benchmark_functions import shifted_problem
+from pidgym.optimizers.registry import ENTRY_POINT_GROUP, get_optimizer_class
+
+PKG = Path(__file__).parent / "plugin_pkg"
+DIST = "pidgym-plugin-example"
+NAME = "example-es"
+
+
+def _pip(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "pip", "--disable-pip-version-check", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+def _installed() -> bool:
+    try:
+        metadata.distribution(DIST)
+        return True
+    except metadata.PackageNotFoundError:
+        return False
+
+
+@pytest.fixture(scope="module")
+def plugin(tmp_path_factory: pytest.TempPathFactory):
+    try:
+        ok = _pip("--version").returncode == 0
+    except (OSError, subprocess.SubprocessError):
+        ok = False
+    if not ok:
+        pytest.skip("pip is not available in this environment")
+    was_installed = _installed()
+    src = tmp_path_factory.mktemp("plugin") / "plugin_pkg"
+    shutil.copytree(PKG, src, ignore=shutil.ignore_patterns("build", "*.egg-info", "__pycache__"))
+    proc = _pip("install", "--no-deps", "--no-build-isolation", "--no-index", "--quiet", str(src))
+    assert proc.returncode == 0, f"pip install failed:\n{proc.stdout}\n{proc.stderr}"
+    importlib.invalidate_caches()
+    yield NAME
+    unregister_optimizer(NAME)
+    if not was_installed:
+        _pip("uninstall", "--yes", "--quiet", DIST)
+        sys.modules.pop("pidgym_plugin_example", None)
+
+
+def test_entry_point_is_registered_by_name(plugin: str) -> None:
+    eps = {ep.name: ep.value for ep in metadata.entry_points(group=ENTRY_POINT_GROUP)}
+    assert eps.get(plugin) == "pidgym_plugin_example:OnePlusOneES"
+    assert plugin in available_optimizers(refresh=True)
+    cls = get_optimizer_class(plugin)
+    assert cls.__module__ == "pidgym_plugin_example" and cls.name == plugin
+
+
+@pytest.mark.parametrize("check", conf.CHECKS_SIMPLE, ids=lambda c: c.__name__[6:])
+def test_plugin_passes_the_conformance_checks(plugin: str, check) -> None:
+    check(plugin)
+
+
+def test_plugin_save_restore(plugin: str, tmp_path: Path) -> None:
+    conf.check_save_restore(plugin, tmp_path)
+
+
+def test_plugin_converges_on_shifted_sphere(plugin: str) -> None:
+    errs, rand = [], []
+    for s in range(5):
+        p = shifted_problem("sphere", 3, s)
+        errs.append(minimize(p, p.space, plugin, 3000, seed=s).best_f)
+        rand.append(p(p.space.sample(np.random.default_rng(1000 + s), 3000)).min())
+    assert np.median(rand) > 1e-2 >= np.median(errs)
