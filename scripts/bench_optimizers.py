@@ -108,7 +108,7 @@ def overhead_scipy(dim: int, evals: int, repeats: int) -> float:
         init = np.random.default_rng(r).uniform(-5.0, 5.0, (50, dim))
         count = [0]
 
-        def f(X: np.ndarray) -> np.ndarray:
+        def f(X: np.ndarray, count: list[int] = count) -> np.ndarray:
             count[0] += X.shape[1]  # scipy's nfev counts calls, not rows, when vectorized
             return X[0].copy()
 
@@ -171,12 +171,26 @@ def main(args: Args) -> None:
         for label in ALGOS:
             loop, mini = overhead_askt(label, dim, args.overhead_evals, args.repeats)
             batch = {"bas": 3, "ibas": 3, "psode-async": 1}.get(label, 50)
-            rows.append({"algorithm": label, "dim": dim, "batch": batch,
-                         "us_per_eval_asktell": loop, "us_per_eval_minimize": mini})
+            rows.append(
+                {
+                    "algorithm": label,
+                    "dim": dim,
+                    "batch": batch,
+                    "us_per_eval_asktell": loop,
+                    "us_per_eval_minimize": mini,
+                }
+            )
             print(f"{label:<13}{dim:>4}{batch:>7}{loop:>10.2f}{mini:>10.2f}")
         sp = overhead_scipy(dim, args.overhead_evals, args.repeats)
-        rows.append({"algorithm": "scipy-de", "dim": dim, "batch": 50,
-                     "us_per_eval_asktell": sp, "us_per_eval_minimize": sp})
+        rows.append(
+            {
+                "algorithm": "scipy-de",
+                "dim": dim,
+                "batch": 50,
+                "us_per_eval_asktell": sp,
+                "us_per_eval_minimize": sp,
+            }
+        )
         print(f"{'scipy-de':<13}{dim:>4}{50:>7}{sp:>10.2f}{sp:>10.2f}")
     with open(args.out / "overhead.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -188,9 +202,11 @@ def main(args: Args) -> None:
     labels = list(ALGOS) + ["scipy-de", "random"]
     for dim in (3, 6):
         budget = args.evals_per_dim * dim
-        print(f"\n(b) final error f(best), median [IQR] over {args.seeds} seeds, "
-              f"dim {dim}, budget {budget} evaluations")
-        print(f"{'function':<11}" + "".join(f"{lab:>22}" for lab in labels))
+        print(
+            f"\n(b) final error f(best), median [IQR] over {args.seeds} seeds, "
+            f"dim {dim}, budget {budget} evaluations"
+        )
+        print(f"{'function':<11}" + "".join(f"{lab:>25}" for lab in labels))
         for fn in FUNCTIONS:
             line = f"{fn:<11}"
             for label in labels:
@@ -210,12 +226,24 @@ def main(args: Args) -> None:
                     errs.append(e)
                     nfev.append(n)
                 q1, med, q3 = np.percentile(errs, [25, 50, 75])
-                erows.append({"function": fn, "dim": dim, "algorithm": label, "budget": budget,
-                              "median": med, "q1": q1, "q3": q3, "iqr": q3 - q1,
-                              "min": min(errs), "max": max(errs),
-                              "mean_evals": float(np.mean(nfev)), "seeds": args.seeds,
-                              "seconds": time.perf_counter() - t0})
-                line += f"{f'{med:.2e} [{q1:.1e},{q3:.1e}]':>22}"
+                erows.append(
+                    {
+                        "function": fn,
+                        "dim": dim,
+                        "algorithm": label,
+                        "budget": budget,
+                        "median": med,
+                        "q1": q1,
+                        "q3": q3,
+                        "iqr": q3 - q1,
+                        "min": min(errs),
+                        "max": max(errs),
+                        "mean_evals": float(np.mean(nfev)),
+                        "seeds": args.seeds,
+                        "seconds": time.perf_counter() - t0,
+                    }
+                )
+                line += f"{f'{med:.2e} [{q1:.1e}, {q3:.1e}]':>25}"
             print(line, flush=True)
     with open(args.out / "errors.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(erows[0]))

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pidgym.errors import ConfigError, ShapeError, UnknownNameError
 from pidgym.optimizers import (
@@ -213,6 +215,37 @@ def check_minimize_budget_exact(name: str) -> None:
     assert "budget" in res.stop_reasons
 
 
+def check_random_protocol(name: str, steps: list[tuple[str, float, int]]) -> None:
+    """Any interleaving of full, partial (shuffled) and half-NaN tells keeps the invariants."""
+    opt = make_optimizer(name, SPACE, seed=0)
+    finite: list[float] = []
+    n_told = 0
+    for mode, frac, perm_seed in steps:
+        X = opt.ask()
+        assert np.all(X >= SPACE.lower) and np.all(X <= SPACE.upper)
+        if mode == "subset":
+            k = max(1, int(round(frac * X.shape[0])))
+            X = X[np.random.default_rng(perm_seed).permutation(X.shape[0])[:k]]
+        f = fitness(X)
+        if mode == "nan":
+            f[::2] = np.nan
+        opt.tell(X, f)
+        n_told += X.shape[0]
+        finite.extend(f[np.isfinite(f)].tolist())
+        assert opt.n_evals == n_told
+        res = opt.result
+        assert res.best_f == (min(finite) if finite else np.inf)
+        assert res.history.shape == (res.n_iters, 2)
+
+
+PROTOCOL = st.lists(
+    st.tuples(
+        st.sampled_from(["all", "subset", "nan"]), st.floats(0.0, 1.0), st.integers(0, 2**16)
+    ),
+    min_size=1,
+    max_size=25,
+)
+
 CHECKS_SIMPLE = [
     check_defaults_need_nothing,
     check_shapes_and_bounds,
@@ -235,6 +268,13 @@ def test_builtins_registered() -> None:
 @pytest.mark.parametrize("name", NAMES)
 def test_conformance(name: str, check) -> None:
     check(name)
+
+
+@pytest.mark.parametrize("name", NAMES)
+@given(steps=PROTOCOL)
+@settings(max_examples=15, deadline=None)
+def test_random_protocol(name: str, steps) -> None:
+    check_random_protocol(name, steps)
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -35,7 +35,9 @@ def parse_kv(text: str, *, what: str = "value") -> dict[str, float]:
     return out
 
 
-def require_keys(values: Mapping[str, float], required: Sequence[str], optional: Sequence[str] = ()) -> None:
+def require_keys(
+    values: Mapping[str, float], required: Sequence[str], optional: Sequence[str] = ()
+) -> None:
     """Raise :class:`ConfigError` naming missing and unknown keys."""
     missing = [k for k in required if k not in values]
     unknown = sorted(set(values) - set(required) - set(optional))
@@ -46,7 +48,8 @@ def require_keys(values: Mapping[str, float], required: Sequence[str], optional:
         if unknown:
             parts.append(f"unknown {unknown}")
         raise ConfigError(
-            "; ".join(parts) + f" (expected {list(required)}"
+            "; ".join(parts)
+            + f" (expected {list(required)}"
             + (f" and optionally {list(optional)})" if optional else ")")
         )
 
@@ -61,7 +64,7 @@ def fmt(value: Any, digits: int = 4) -> str:
         return str(value)
     if not math.isfinite(v):
         return "-"
-    if abs(v) >= 10 ** digits:
+    if abs(v) >= 10**digits:
         return f"{v:.{digits}g}"
     if abs(v) >= 1000:
         return f"{v:.1f}"
@@ -70,11 +73,18 @@ def fmt(value: Any, digits: int = 4) -> str:
 
 def table(headers: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
     """A plain-text table with aligned columns."""
-    text_rows = [[str(h) for h in headers]] + [[c if isinstance(c, str) else fmt(c) for c in r] for r in rows]
+    text_rows = [[str(h) for h in headers]] + [
+        [c if isinstance(c, str) else fmt(c) for c in r] for r in rows
+    ]
     widths = [max(len(r[i]) for r in text_rows) for i in range(len(headers))]
     lines = []
     for n, r in enumerate(text_rows):
-        lines.append("  ".join(c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True))))
+        lines.append(
+            "  ".join(
+                c.rjust(w) if i else c.ljust(w)
+                for i, (c, w) in enumerate(zip(r, widths, strict=True))
+            )
+        )
         if n == 0:
             lines.append("  ".join("-" * w for w in widths))
     return "\n".join(lines)

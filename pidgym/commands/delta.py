@@ -44,30 +44,53 @@ REF2_PARALLEL = {"kp": 583.42, "ki": 3012.1, "kd": 40.5073, "tf": 0.0069}
 # ------------------------------------------------------------------------------- arguments
 def add_scenario_arguments(p: argparse.ArgumentParser) -> None:
     """Scenario flags shared by ``evaluate`` and ``reproduce``."""
-    p.add_argument("--payload", type=float, default=None, metavar="KG",
-                   help="plant payload m4 in kg (the controller's model keeps Table I)")
-    p.add_argument("--no-feedforward", action="store_true",
-                   help="drop the desired-acceleration feed-forward of eq. 21")
-    p.add_argument("--waypoints", type=Path, default=None, metavar="FILE",
-                   help="CSV of waypoints with header t,x,y,z (s, m); default Table III")
+    p.add_argument(
+        "--payload",
+        type=float,
+        default=None,
+        metavar="KG",
+        help="plant payload m4 in kg (the controller's model keeps Table I)",
+    )
+    p.add_argument(
+        "--no-feedforward",
+        action="store_true",
+        help="drop the desired-acceleration feed-forward of eq. 21",
+    )
+    p.add_argument(
+        "--waypoints",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="CSV of waypoints with header t,x,y,z (s, m); default Table III",
+    )
     p.add_argument("--seed", type=int, default=0, help="measurement-noise seed (default 0)")
 
 
 def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
     """Flags of ``pidgym evaluate delta``."""
-    p.add_argument("--gains", required=True,
-                   help="standard form kp=…,ti=…,td=…[,tf=…] (Tf from eq. 23 when omitted), "
-                        "or with --form parallel kp=…,ki=…,kd=…[,tf=…]")
+    p.add_argument(
+        "--gains",
+        required=True,
+        help="standard form kp=…,ti=…,td=…[,tf=…] (Tf from eq. 23 when omitted), "
+        "or with --form parallel kp=…,ki=…,kd=…[,tf=…]",
+    )
     p.add_argument("--form", choices=("standard", "parallel"), default="standard")
     p.add_argument("--scenario", choices=("nominal", "robust", "payload"), default="robust")
     add_scenario_arguments(p)
-    p.add_argument("--json", type=Path, default=None, metavar="FILE", help="write the result as JSON")
+    p.add_argument(
+        "--json", type=Path, default=None, metavar="FILE", help="write the result as JSON"
+    )
 
 
 def add_reproduce_arguments(p: argparse.ArgumentParser) -> None:
     """Flags of ``pidgym reproduce delta``."""
-    p.add_argument("--out", type=Path, default=Path("results/delta"), metavar="DIR",
-                   help="folder for figures, CSV and JSON (default results/delta)")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/delta"),
+        metavar="DIR",
+        help="folder for figures, CSV and JSON (default results/delta)",
+    )
     p.add_argument("--seed", type=int, default=0, help="measurement-noise seed (default 0)")
 
 
@@ -100,11 +123,24 @@ def scenario_from_args(name: str, args: argparse.Namespace) -> DeltaScenario:
 def gains_record(g: PIDGains) -> dict[str, float]:
     """Both forms of a scalar gain set."""
     kp, ki, kd, tf = (float(np.ravel(v)[0]) for v in (g.kp, g.ki, g.kd, g.tf))
-    return {"kp": kp, "ti": kp / ki if ki > 0 else math.inf, "td": kd / kp, "tf": tf, "ki": ki, "kd": kd}
+    return {
+        "kp": kp,
+        "ti": kp / ki if ki > 0 else math.inf,
+        "td": kd / kp,
+        "tf": tf,
+        "ki": ki,
+        "kd": kd,
+    }
 
 
-def result_record(g: PIDGains, sc: DeltaScenario, seed: int, batch: EpisodeBatch, i: int = 0,
-                  sampled: dict[str, Any] | None = None) -> dict[str, Any]:
+def result_record(
+    g: PIDGains,
+    sc: DeltaScenario,
+    seed: int,
+    batch: EpisodeBatch,
+    i: int = 0,
+    sampled: dict[str, Any] | None = None,
+) -> dict[str, Any]:
     """The JSON record of one evaluated gain set (keys documented in the README)."""
     m = batch.metrics
     reasons = batch.reasons[i]
@@ -120,14 +156,26 @@ def result_record(g: PIDGains, sc: DeltaScenario, seed: int, batch: EpisodeBatch
         "flat_phase_j": m["flat_phase_j"][i],
         "gain_margin_db": m["gain_margin_db"][i],
         "delay_margin_s": m["delay_margin_s"][i],
-        "violations": {n: float(v) for n, v in zip(VIOLATION_NAMES, m["violations"][i], strict=True)},
+        "violations": {
+            n: float(v) for n, v in zip(VIOLATION_NAMES, m["violations"][i], strict=True)
+        },
         "feasible": bool(m["frequency_feasible"][i]),
     }
     if sampled is not None:
         freq["sampled_data"] = sampled
-    metrics = {k: metric(k) for k in (
-        "rms_joint_deg", "max_joint_deg", "rms_cartesian_mm", "max_cartesian_mm",
-        "iae_joint_deg_s", "ise_joint_deg2_s", "peak_torque_nm", "rms_torque_nm")}
+    metrics = {
+        k: metric(k)
+        for k in (
+            "rms_joint_deg",
+            "max_joint_deg",
+            "rms_cartesian_mm",
+            "max_cartesian_mm",
+            "iae_joint_deg_s",
+            "ise_joint_deg2_s",
+            "peak_torque_nm",
+            "rms_torque_nm",
+        )
+    }
     rec: dict[str, Any] = {
         "gains": gains_record(g),
         "scenario": sc.describe(),
@@ -161,23 +209,32 @@ def run_evaluate(args: argparse.Namespace) -> int:
     rec = result_record(g, sc, args.seed, batch, 0, _sampled(g, sc.ts))
     gr = rec["gains"]
     print(f"Delta robot, scenario {sc.name!r}, seed {args.seed}")
-    print(f"gains: Kp={fmt(gr['kp'])} Ti={fmt(gr['ti'])} s Td={fmt(gr['td'])} s Tf={fmt(gr['tf'])} s "
-          f"(Ki={fmt(gr['ki'])}, Kd={fmt(gr['kd'])})")
+    print(
+        f"gains: Kp={fmt(gr['kp'])} Ti={fmt(gr['ti'])} s Td={fmt(gr['td'])} s Tf={fmt(gr['tf'])} s "
+        f"(Ki={fmt(gr['ki'])}, Kd={fmt(gr['kd'])})"
+    )
     f = rec["frequency"]
-    print(f"frequency: PM {fmt(f['phase_margin_deg'])} deg at {fmt(f['crossover_rad_s'])} rad/s, "
-          f"sup|T(w>=350)| {fmt(f['max_t_db'])} dB, sup|S(w<=10)| {fmt(f['max_s_db'])} dB, "
-          f"J {fmt(f['flat_phase_j'])}, feasible {f['feasible']}")
+    print(
+        f"frequency: PM {fmt(f['phase_margin_deg'])} deg at {fmt(f['crossover_rad_s'])} rad/s, "
+        f"sup|T(w>=350)| {fmt(f['max_t_db'])} dB, sup|S(w<=10)| {fmt(f['max_s_db'])} dB, "
+        f"J {fmt(f['flat_phase_j'])}, feasible {f['feasible']}"
+    )
     if rec["diverged"]:
         print(f"DIVERGED at t = {fmt(rec['diverged_at_s'])} s; cost = {fmt(rec['cost'])} (penalty)")
     else:
         m = rec["metrics"]
-        print(table(["metric", "1 / x", "2 / y", "3 / z"], [
-            ["RMS joint error (deg)", *m["rms_joint_deg"]],
-            ["max joint error (deg)", *m["max_joint_deg"]],
-            ["RMS Cartesian error (mm)", *m["rms_cartesian_mm"]],
-            ["max Cartesian error (mm)", *m["max_cartesian_mm"]],
-            ["peak torque (N·m)", *m["peak_torque_nm"]],
-        ]))
+        print(
+            table(
+                ["metric", "1 / x", "2 / y", "3 / z"],
+                [
+                    ["RMS joint error (deg)", *m["rms_joint_deg"]],
+                    ["max joint error (deg)", *m["max_joint_deg"]],
+                    ["RMS Cartesian error (mm)", *m["rms_cartesian_mm"]],
+                    ["max Cartesian error (mm)", *m["max_cartesian_mm"]],
+                    ["peak torque (N·m)", *m["peak_torque_nm"]],
+                ],
+            )
+        )
         print(f"cost (mean RMS joint error, deg): {fmt(rec['cost'])}")
     if args.json is not None:
         write_result(args.json, rec)
@@ -212,15 +269,19 @@ def run_reproduce(args: argparse.Namespace) -> int:
     ]
     names = list(ctrls)
     g_all = PIDGains.parallel(
-        np.array([float(ctrls[n].kp) for n in names]), np.array([float(ctrls[n].ki) for n in names]),
-        np.array([float(ctrls[n].kd) for n in names]), np.array([float(ctrls[n].tf) for n in names]),
+        np.array([float(ctrls[n].kp) for n in names]),
+        np.array([float(ctrls[n].ki) for n in names]),
+        np.array([float(ctrls[n].kd) for n in names]),
+        np.array([float(ctrls[n].tf) for n in names]),
     )
     records: list[dict[str, Any]] = []
     rows: list[list[Any]] = []
     series: dict[str, Any] = {}
     for case, table_name, sc in cases:
-        batch = evaluate_delta(g_all, [sc] * len(names), np.full(len(names), args.seed), keep_series=True)
-        (idx, run), = batch.extra["runs"]
+        batch = evaluate_delta(
+            g_all, [sc] * len(names), np.full(len(names), args.seed), keep_series=True
+        )
+        ((idx, run),) = batch.extra["runs"]
         series[case] = (run, joint_errors_deg(run), cartesian_errors_mm(run, [sc] * len(names)))
         for i, n in enumerate(names):
             rec = result_record(ctrls[n], sc, args.seed, batch, i)
@@ -228,10 +289,16 @@ def run_reproduce(args: argparse.Namespace) -> int:
             rec["case"] = case
             paper_key = ("nominal" if case.startswith("nominal") else case, n)
             paper_cart, paper_joint = PAPER_TABLES[paper_key]
-            rec["paper"] = {"table": table_name, "rms_cartesian_mm": paper_cart, "rms_joint_deg": paper_joint}
+            rec["paper"] = {
+                "table": table_name,
+                "rms_cartesian_mm": paper_cart,
+                "rms_joint_deg": paper_joint,
+            }
             records.append(rec)
             m = rec["metrics"]
-            rows.append([f"{case}: {labels[n]}", "ours", *m["rms_cartesian_mm"], *m["rms_joint_deg"]])
+            rows.append(
+                [f"{case}: {labels[n]}", "ours", *m["rms_cartesian_mm"], *m["rms_joint_deg"]]
+            )
             rows.append(["", f"paper {table_name.split(' (')[0]}", *paper_cart, *paper_joint])
     print("Delta robot: RMS tracking errors, ours vs the paper (Cartesian mm, joint deg)")
     print(table(["case / controller", "source", "X", "Y", "Z", "θ1", "θ2", "θ3"], rows))
@@ -241,23 +308,71 @@ def run_reproduce(args: argparse.Namespace) -> int:
     for n in names:
         rec = next(r for r in records if r["controller"] == n)
         f = rec["frequency"]
-        frows.append([labels[n], f["phase_margin_deg"], f["crossover_rad_s"], f["max_t_db"],
-                      f["max_s_db"], f["flat_phase_j"],
-                      ",".join(k for k, v in f["violations"].items() if v > 0) or "none"])
-    print(table(["controller", "PM (deg)", "w_cg (rad/s)", "sup|T| (dB)", "sup|S| (dB)", "J", "violated"], frows))
+        frows.append(
+            [
+                labels[n],
+                f["phase_margin_deg"],
+                f["crossover_rad_s"],
+                f["max_t_db"],
+                f["max_s_db"],
+                f["flat_phase_j"],
+                ",".join(k for k, v in f["violations"].items() if v > 0) or "none",
+            ]
+        )
+    print(
+        table(
+            [
+                "controller",
+                "PM (deg)",
+                "w_cg (rad/s)",
+                "sup|T| (dB)",
+                "sup|S| (dB)",
+                "J",
+                "violated",
+            ],
+            frows,
+        )
+    )
     print("paper: PM 54.9 deg at 76.6 rad/s, |T(j350)| -17.1 dB, |S(j10)| -25.6 dB (Figs. 6-8)")
-    print("note: with feed-forward the nominal case is almost error-free (notes §6.3); the no-feed-forward")
-    print("      row reproduces Table IV's pattern and ~3x ratio. Table VI is reproduced by the robust case.")
+    print("note: with feed-forward the nominal case is almost error-free (notes §6.3);")
+    print("      the no-feed-forward row reproduces Table IV's pattern and ~3x ratio;")
+    print("      Table VI is reproduced by the robust case.")
     # files
     with open(out / "delta_reproduction.csv", "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh)
-        w.writerow(["case", "controller", "source", "rms_x_mm", "rms_y_mm", "rms_z_mm",
-                    "rms_theta1_deg", "rms_theta2_deg", "rms_theta3_deg"])
+        w.writerow(
+            [
+                "case",
+                "controller",
+                "source",
+                "rms_x_mm",
+                "rms_y_mm",
+                "rms_z_mm",
+                "rms_theta1_deg",
+                "rms_theta2_deg",
+                "rms_theta3_deg",
+            ]
+        )
         for rec in records:
             m = rec["metrics"]
-            w.writerow([rec["case"], rec["controller"], "ours", *m["rms_cartesian_mm"], *m["rms_joint_deg"]])
-            w.writerow([rec["case"], rec["controller"], "paper", *rec["paper"]["rms_cartesian_mm"],
-                        *rec["paper"]["rms_joint_deg"]])
+            w.writerow(
+                [
+                    rec["case"],
+                    rec["controller"],
+                    "ours",
+                    *m["rms_cartesian_mm"],
+                    *m["rms_joint_deg"],
+                ]
+            )
+            w.writerow(
+                [
+                    rec["case"],
+                    rec["controller"],
+                    "paper",
+                    *rec["paper"]["rms_cartesian_mm"],
+                    *rec["paper"]["rms_joint_deg"],
+                ]
+            )
     write_result(out / "delta_reproduction.json", {"seed": args.seed, "records": records})
     figs = {}
     figs.update(plot_frequency_figures({labels[n]: ctrls[n] for n in names}, out, MonjeSpec()))
@@ -268,16 +383,24 @@ def run_reproduce(args: argparse.Namespace) -> int:
         _, ej, ec = series[case]
         title = "nominal, no feed-forward" if case == "nominal-noff" else "robustness case"
         figs[f"fig{fig_c}"] = plot_tracking_errors(
-            t, {labels[n]: ec[i] for i, n in enumerate(names)},
-            out / f"fig{fig_c}_cartesian_error_{case}.png", kind="cartesian",
-            title=f"Cartesian tracking error, {title} (Fig. {fig_c})")
+            t,
+            {labels[n]: ec[i] for i, n in enumerate(names)},
+            out / f"fig{fig_c}_cartesian_error_{case}.png",
+            kind="cartesian",
+            title=f"Cartesian tracking error, {title} (Fig. {fig_c})",
+        )
         figs[f"fig{fig_j}"] = plot_tracking_errors(
-            t, {labels[n]: ej[i] for i, n in enumerate(names)},
-            out / f"fig{fig_j}_joint_error_{case}.png", kind="joint",
-            title=f"Joint tracking error, {title} (Fig. {fig_j})")
+            t,
+            {labels[n]: ej[i] for i, n in enumerate(names)},
+            out / f"fig{fig_j}_joint_error_{case}.png",
+            kind="joint",
+            title=f"Joint tracking error, {title} (Fig. {fig_j})",
+        )
     atomic_write_text(out / "figures.txt", "\n".join(str(p) for p in figs.values()) + "\n")
-    print(f"\nwrote {out / 'delta_reproduction.csv'}, {out / 'delta_reproduction.json'} and "
-          f"{len(figs)} figures in {out}")
+    print(
+        f"\nwrote {out / 'delta_reproduction.csv'}, {out / 'delta_reproduction.json'} and "
+        f"{len(figs)} figures in {out}"
+    )
     sys.stdout.flush()
     _ = to_jsonable  # re-exported for callers that post-process records
     return 0

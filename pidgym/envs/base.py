@@ -124,7 +124,9 @@ class Task(Protocol):
     space: SearchSpace
     observation_space: gym.spaces.Box
 
-    def draw_context(self, rng: np.random.Generator, options: Mapping[str, Any] | None = None) -> Any:
+    def draw_context(
+        self, rng: np.random.Generator, options: Mapping[str, Any] | None = None
+    ) -> Any:
         """Draw one episode's scenario ("context")."""
         ...
 
@@ -243,7 +245,10 @@ class GainTuningVectorEnv(gym.vector.VectorEnv):
         return np.stack([self.task.observe(c) for c in self._contexts]).astype(np.float32)
 
     def reset(
-        self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
         if seed is not None:
             seeds = (

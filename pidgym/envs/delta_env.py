@@ -52,7 +52,8 @@ or a :class:`~pidgym.envs.delta_scenarios.DeltaScenario`; overrides are scenario
 (``phase_margin_deg``, ``crossover_rad_s``, ``max_t_db``, ``max_s_db``, ``flat_phase_j``,
 ``violations``), the gains and the noise seed.
 
-The vector version ``gym.make_vec("DeltaPID-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+The vector version
+``gym.make_vec("DeltaPID-v0", num_envs=N, vectorization_mode="vector_entry_point")``
 simulates all N episodes in one batched call (autoreset mode SAME_STEP).
 
 Version History

@@ -105,13 +105,20 @@ class DeltaScenario:
             raise ConfigError(f"noise_deg must be finite and >= 0, got {self.noise_deg}")
         amp = np.asarray(self.disturbance_amplitude, dtype=float)
         om = np.asarray(self.disturbance_omega, dtype=float)
-        if amp.shape != (3,) or om.shape != (3,) or not np.all(np.isfinite(amp)) or not np.all(
-            np.isfinite(om)
+        if (
+            amp.shape != (3,)
+            or om.shape != (3,)
+            or not np.all(np.isfinite(amp))
+            or not np.all(np.isfinite(om))
         ):
-            raise ConfigError("disturbance_amplitude and disturbance_omega need 3 finite values each")
+            raise ConfigError(
+                "disturbance_amplitude and disturbance_omega need 3 finite values each"
+            )
         t_on, t_off = (float(v) for v in self.disturbance_window)
         if not t_on <= t_off:
-            raise ConfigError(f"disturbance_window must have t_on <= t_off, got {self.disturbance_window}")
+            raise ConfigError(
+                f"disturbance_window must have t_on <= t_off, got {self.disturbance_window}"
+            )
         if self.disturbance_phase not in ("absolute", "shifted"):
             raise ConfigError(
                 f"disturbance_phase must be 'absolute' or 'shifted', got {self.disturbance_phase!r}"
@@ -138,12 +145,8 @@ class DeltaScenario:
         """JSON-ready summary."""
         return {
             "name": self.name,
-            "plant_masses_kg": {
-                k: getattr(self.plant, k) for k in ("m1", "m1j", "m2", "m3", "m4")
-            },
-            "model_masses_kg": {
-                k: getattr(self.model, k) for k in ("m1", "m1j", "m2", "m3", "m4")
-            },
+            "plant_masses_kg": {k: getattr(self.plant, k) for k in ("m1", "m1j", "m2", "m3", "m4")},
+            "model_masses_kg": {k: getattr(self.model, k) for k in ("m1", "m1j", "m2", "m3", "m4")},
             "torque_limit_nm": self.plant.torque_limit,
             "noise_deg": self.noise_deg,
             "disturbance_amplitude_nm": list(self.disturbance_amplitude),

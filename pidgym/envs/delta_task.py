@@ -31,7 +31,7 @@ from typing import Any, Literal
 import gymnasium as gym
 import numpy as np
 
-from pidgym.controllers.frequency import MonjeSpec, VIOLATION_NAMES, monje_evaluate
+from pidgym.controllers.frequency import VIOLATION_NAMES, MonjeSpec, monje_evaluate
 from pidgym.controllers.pid import PIDGains, tf_eq23
 from pidgym.envs.base import EpisodeBatch
 from pidgym.envs.delta_scenarios import DeltaScenario, make_scenario
@@ -39,7 +39,7 @@ from pidgym.errors import ConfigError
 from pidgym.metrics import tracking
 from pidgym.optimizers.space import SearchSpace
 from pidgym.plants.delta import fk_k, stack_params
-from pidgym.sim.delta import DeltaRun, _SHARED_FIELDS, simulate_delta
+from pidgym.sim.delta import _SHARED_FIELDS, DeltaRun, simulate_delta
 
 DELTA_BOUNDS: dict[str, tuple[float, float]] = {
     "kp": (1.0, 1e4),
@@ -54,9 +54,12 @@ DIVERGED_COST = 1000.0
 
 COSTS = ("rms_joint_deg", "rms_cartesian_mm", "ise_joint")
 
+DEFAULT_SPEC = MonjeSpec()
+"""The paper's frequency specifications (a)-(e), used for the figures reported per episode."""
+
 
 def delta_space(tf: Literal["eq23", "free"] = "eq23") -> SearchSpace:
-    """The standard-form gain space: ``(kp, ti, td)`` or, with ``tf="free"``, ``(kp, ti, td, tf)``."""
+    """The standard-form gain space ``(kp, ti, td)``, or ``(kp, ti, td, tf)`` with ``tf="free"``."""
     if tf not in ("eq23", "free"):
         raise ConfigError(f"tf must be 'eq23' or 'free', got {tf!r}")
     names = ["kp", "ti", "td"] + (["tf"] if tf == "free" else [])
@@ -66,7 +69,7 @@ def delta_space(tf: Literal["eq23", "free"] = "eq23") -> SearchSpace:
 
 
 def gains_from_vectors(x: np.ndarray) -> PIDGains:
-    """Standard-form rows ``(n, 3)`` = (kp, ti, td) or ``(n, 4)`` = (kp, ti, td, tf) -> gains ``(n,)``."""
+    """Gain rows (kp, ti, td) ``(n, 3)`` or (kp, ti, td, tf) ``(n, 4)`` -> ``(n,)`` PIDGains."""
     x = np.atleast_2d(np.asarray(x, dtype=float))
     tf = x[:, 3] if x.shape[1] == 4 else tf_eq23(x[:, 1], x[:, 2])
     return PIDGains.standard(x[:, 0], x[:, 1], x[:, 2], tf)
@@ -302,7 +305,10 @@ class DeltaTask:
                 f"got {n} gain rows, {len(contexts)} contexts and {len(noise_seeds)} noise seeds"
             )
         return evaluate_delta(
-            gains_from_vectors(x), list(contexts), np.asarray(noise_seeds), self.cost_name,
+            gains_from_vectors(x),
+            list(contexts),
+            np.asarray(noise_seeds),
+            self.cost_name,
             self.spec if self.frequency else None,
         )
 
@@ -316,7 +322,7 @@ def evaluate_delta(
     contexts: Sequence[DeltaScenario],
     noise_seeds: np.ndarray,
     cost: str = "rms_joint_deg",
-    spec: MonjeSpec | None = MonjeSpec(),
+    spec: MonjeSpec | None = DEFAULT_SPEC,
     keep_series: bool = False,
 ) -> EpisodeBatch:
     """Simulate ``n`` gain sets ``(n,)`` in their scenarios and score them.
@@ -366,4 +372,6 @@ def evaluate_delta(
     extra: dict[str, Any] = {"violation_names": VIOLATION_NAMES}
     if keep_series:
         extra["runs"] = runs
-    return EpisodeBatch(cost=cost_arr, diverged=diverged, metrics=metrics, reasons=reasons, extra=extra)
+    return EpisodeBatch(
+        cost=cost_arr, diverged=diverged, metrics=metrics, reasons=reasons, extra=extra
+    )

@@ -133,7 +133,9 @@ def get_preset(name: str | ExoPreset) -> ExoPreset:
     try:
         return PRESETS[name]
     except KeyError:
-        raise UnknownNameError(f"unknown exoskeleton preset {name!r}; valid: {sorted(PRESETS)}") from None
+        raise UnknownNameError(
+            f"unknown exoskeleton preset {name!r}; valid: {sorted(PRESETS)}"
+        ) from None
 
 
 # ============================================================ randomisation
@@ -240,14 +242,18 @@ class ExoTask:
         assert isinstance(p, ExoPreset)
         t = test or (self.test if self.test != "mixed" else "step")
         if t == "sinusoid":
-            return ExoContext("sinusoid", p.q0, p.sin_amplitude, 0.0, p.sin_frequency, 0.0, p.params.kf)
+            return ExoContext(
+                "sinusoid", p.q0, p.sin_amplitude, 0.0, p.sin_frequency, 0.0, p.params.kf
+            )
         return ExoContext("step", p.q0, p.step_amplitude, p.step_duration, 0.5, 0.0, p.params.kf)
 
     def default_context(self) -> ExoContext:
         """The fixed context used for tuning: the nominal test (the step for ``"mixed"``)."""
         return self.nominal_context()
 
-    def draw_context(self, rng: np.random.Generator, options: Mapping[str, Any] | None = None) -> ExoContext:
+    def draw_context(
+        self, rng: np.random.Generator, options: Mapping[str, Any] | None = None
+    ) -> ExoContext:
         """Draw one episode's scenario.
 
         ``options`` may hold ``{"context": ExoContext}`` (used as is) or ``{"test": name}``.
@@ -256,7 +262,9 @@ class ExoTask:
         if "context" in opts:
             ctx = opts["context"]
             if not isinstance(ctx, ExoContext):
-                raise ConfigError(f"options['context'] must be an ExoContext, got {type(ctx).__name__}")
+                raise ConfigError(
+                    f"options['context'] must be an ExoContext, got {type(ctx).__name__}"
+                )
             return ctx
         unknown = sorted(set(opts) - {"test"})
         if unknown:
@@ -452,7 +460,9 @@ def exo_ziegler_nichols(
         amp[j] = amplitude
         motion = StepMotion(pre.q0, amp)
 
-        def simulate(ks: np.ndarray, j: int = j, motion: HumanMotion = motion) -> tuple[np.ndarray, np.ndarray]:
+        def simulate(
+            ks: np.ndarray, j: int = j, motion: HumanMotion = motion
+        ) -> tuple[np.ndarray, np.ndarray]:
             g = np.zeros((len(ks), 6))
             g[:, 3 * j] = ks
             r = simulate_exo(
@@ -463,7 +473,9 @@ def exo_ziegler_nichols(
         try:
             u = find_ultimate_gain(simulate, k_lo, k_hi)
         except ConfigError as exc:
-            raise ConfigError(f"Ziegler-Nichols on the {pre.name!r} preset, joint {j + 1}: {exc}") from exc
+            raise ConfigError(
+                f"Ziegler-Nichols on the {pre.name!r} preset, joint {j + 1}: {exc}"
+            ) from exc
         gains[3 * j : 3 * j + 3] = u.gains(rule)
         results.append(u)
     return gains, results

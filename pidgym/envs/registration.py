@@ -27,5 +27,6 @@ def register_envs() -> None:
             id=env_id,
             entry_point=entry,
             vector_entry_point=vector_entry,
-            max_episode_steps=1,
+            # no max_episode_steps: every episode terminates after its one step by itself,
+            # and a TimeLimit would also flag that step as truncated
         )

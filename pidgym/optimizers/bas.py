@@ -45,7 +45,6 @@ from pidgym.optimizers.base import (
     _check_choice,
     _check_float,
 )
-from pidgym.optimizers.feasibility import better
 from pidgym.optimizers.registry import register_optimizer
 from pidgym.optimizers.space import repair_unit
 
@@ -116,11 +115,15 @@ class BeetleBase(Optimizer):
         return self.delta
 
     def _points(self) -> np.ndarray:
-        b = self._b * self._scale
-        rep = self.config.repair
-        xr = repair_unit(self.x + self.d * b, rep)
-        xl = repair_unit(self.x - self.d * b, rep)
-        return np.stack([self.x, xr, xl])
+        db = (self.d * self._b) * self._scale
+        U = np.empty((3, self.dim))
+        U[0] = self.x
+        np.add(self.x, db, out=U[1])
+        np.subtract(self.x, db, out=U[2])
+        if self.config.repair == "clip":
+            np.clip(U, 0.0, 1.0, out=U)  # x itself is inside already
+            return U
+        return repair_unit(U, self.config.repair)
 
     def _ask(self) -> np.ndarray:
         self._b = self._direction()
@@ -133,11 +136,14 @@ class BeetleBase(Optimizer):
         return self._points()
 
     def _move(self, f: np.ndarray, v: np.ndarray) -> None:
-        left_better = bool(better(f[2], v[2], f[1], v[1]))
-        sgn = -1.0 if left_better else 1.0
-        self.x = repair_unit(
-            self.x + sgn * self._step() * self._b * self._scale, self.config.repair
-        )
+        fr, fl, vr, vl = float(f[1]), float(f[2]), float(v[1]), float(v[2])
+        left_better = vl < vr or (vl == vr and fl < fr)  # Deb's rules, f(x_r) > f(x_l)
+        step = (-self._step() if left_better else self._step()) * self._b * self._scale
+        x = self.x + step
+        if self.config.repair == "clip":
+            self.x = np.clip(x, 0.0, 1.0, out=x)
+        else:
+            self.x = repair_unit(x, self.config.repair)
         self.d = self.config.c1 * self.d + self.config.c2
 
 

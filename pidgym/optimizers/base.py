@@ -360,7 +360,8 @@ class Optimizer(ABC):
             idx = None
         else:
             idx = _match_rows(x, X)
-        f = np.where(np.isfinite(f), f, np.inf)
+        if not np.isfinite(f).all():
+            f = np.where(np.isfinite(f), f, np.inf)
         v = np.zeros(k) if violation is None else _total_violation(violation, k, "violation")
         if idx is None:
             fF, vF = f, v

@@ -84,7 +84,7 @@ def de_trials(
     else:  # best/2
         mut = P[g] + F * (P[r[:, 0]] - P[r[:, 1]]) + F * (P[r[:, 2]] - P[r[:, 3]])
     cross = rng.random((m, d)) < CR
-    cross[np.arange(m), rng.integers(0, d, size=m)] = True
+    cross[np.arange(m), (rng.random(m) * d).astype(np.int64)] = True  # j_rand
     u = np.where(cross, mut, P[rows])
     if ((u < 0.0) | (u > 1.0)).any():
         u = repair_unit(u, repair)

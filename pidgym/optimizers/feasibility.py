@@ -71,13 +71,14 @@ def distinct_indices(rng: np.random.Generator, n_pop: int, rows: np.ndarray, k: 
     ndarray of int64, shape (m, k)
     """
     m = rows.shape[0]
-    excl = rows[:, None].astype(np.int64)
+    u = rng.random((m, k))  # one draw for all k columns; index j = floor(u * free_j)
     out = np.empty((m, k), dtype=np.int64)
+    srt = rows[:, None].astype(np.int64)  # excluded values, sorted per row
     for j in range(k):
-        r = rng.integers(0, n_pop - 1 - j, size=m)
-        srt = np.sort(excl, axis=1)
-        for c in range(srt.shape[1]):
+        r = (u[:, j] * (n_pop - 1 - j)).astype(np.int64)
+        for c in range(j + 1):
             r += r >= srt[:, c]
         out[:, j] = r
-        excl = np.concatenate([excl, r[:, None]], axis=1)
+        if j + 1 < k:
+            srt = np.sort(np.concatenate([srt, r[:, None]], axis=1), axis=1)
     return out

@@ -140,8 +140,11 @@ class IBAS(BeetleBase):
         raise RuntimeError("could not draw a valid chaotic state")  # pragma: no cover
 
     def _direction(self) -> np.ndarray:
-        self.z = self._guard(icmic(self.z, self.config.a_x), self.config.z_eps)
-        return self.z / np.sqrt(self.z @ self.z)
+        z = icmic(self.z, self.config.a_x)
+        if np.abs(z).min() < self.config.z_eps:  # collapsed onto ~0: re-draw those components
+            z = self._guard(z, self.config.z_eps)
+        self.z = z
+        return z / np.sqrt(z @ z)
 
     def _step(self) -> float:
         c = self.config

@@ -109,8 +109,8 @@ def pso_move(
     Shapes: ``x, v, P`` are ``(m, dim)``; ``G`` is ``(m, dim)`` or ``(1, dim)``.
     """
     shape = x.shape
-    r1 = rng.random(shape)
-    r2 = rng.random(shape)
+    r = rng.random((2, *shape))
+    r1, r2 = r[0], r[1]
     vn = cfg.chi * (v + cfg.c1 * r1 * (P - x) + cfg.c2 * r2 * (G - x))
     if cfg.v_max is not None:
         np.clip(vn, -cfg.v_max, cfg.v_max, out=vn)

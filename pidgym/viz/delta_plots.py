@@ -27,7 +27,9 @@ def _save(fig: Figure, path: str | os.PathLike[str]) -> Path:
     return path
 
 
-def plot_reference(ref: JointReference, out_dir: str | os.PathLike[str], prefix: str = "") -> dict[str, Path]:
+def plot_reference(
+    ref: JointReference, out_dir: str | os.PathLike[str], prefix: str = ""
+) -> dict[str, Path]:
     """Fig. 9 (x, y, z of the platform, m) and Fig. 10 (θd, deg) of the reference."""
     out = Path(out_dir)
     fig = Figure(figsize=(8, 4.5))

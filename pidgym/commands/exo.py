@@ -1,0 +1,191 @@
+"""``pidgym evaluate exo`` and ``pidgym reproduce exo``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pidgym.commands.common import fmt, parse_kv, table, write_result
+from pidgym.controllers.exo_pid import GAIN_NAMES, PAPER_ZN_GAINS
+from pidgym.envs.base import EpisodeBatch
+from pidgym.envs.exo_scenarios import (
+    METRIC_KEYS,
+    PRESETS,
+    TESTS,
+    ExoTask,
+    exo_ziegler_nichols,
+)
+from pidgym.errors import ConfigError
+
+# Paper Table III (step) and Table IV (sinusoid), Normal-PID (Z-N) rows as reconstructed
+# (exoskeleton_ibas.md §4.2-4.3); None = lost in the scan. Table IV's columns are probably
+# MAE and RMSE (rad) and an unidentified third metric.
+PAPER_TABLE_III = {
+    "shoulder": {"overshoot_pct": 0.0, "rise_time_s": 0.13, "mae_rad": None, "rmse_rad": None},
+    "elbow": {"overshoot_pct": 41.0, "rise_time_s": 0.048, "mae_rad": 0.0504, "rmse_rad": 0.1176},
+}
+PAPER_TABLE_IV = {
+    "shoulder": {"mae_rad": None, "rmse_rad": None, "col_c": None},
+    "elbow": {"mae_rad": 0.028, "rmse_rad": 0.067, "col_c": 0.90},
+}
+
+
+# ------------------------------------------------------------------------------- arguments
+def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
+    """Flags of ``pidgym evaluate exo``."""
+    p.add_argument(
+        "--gains",
+        required=True,
+        help="kp1=…,ki1=…,kd1=…,kp2=…,ki2=…,kd2=… (joint 1 = shoulder), or kp=…,ki=…,kd=… "
+        "for both joints (A/(N·m), A/(N·m·s), A·s/(N·m))",
+    )
+    p.add_argument("--test", choices=TESTS, default="step", help="human test motion (default step)")
+    p.add_argument("--preset", choices=sorted(PRESETS), default="default",
+                   help="model preset (default: default)")  # fmt: skip
+    p.add_argument("--seed", type=int, default=0,
+                   help="seed (recorded; the exoskeleton model has no random input)")  # fmt: skip
+    p.add_argument("--json", type=Path, default=None, metavar="FILE", help="write the result as JSON")
+
+
+def add_reproduce_arguments(p: argparse.ArgumentParser) -> None:
+    """Flags of ``pidgym reproduce exo``."""
+    p.add_argument("--out", type=Path, default=Path("results/exo"), metavar="DIR",
+                   help="folder for the figures and the JSON summary (default results/exo)")  # fmt: skip
+
+
+def gains_from_text(text: str) -> np.ndarray:
+    """``(6,)`` gains from ``kp1=…,…,kd2=…`` or a shared ``kp=…,ki=…,kd=…``."""
+    kv = parse_kv(text, what="gain")
+    if set(kv) == {"kp", "ki", "kd"}:
+        return np.array([kv["kp"], kv["ki"], kv["kd"]] * 2)
+    if set(kv) == set(GAIN_NAMES):
+        return np.array([kv[n] for n in GAIN_NAMES])
+    raise ConfigError(
+        f"gains {sorted(kv)}: give either all of {list(GAIN_NAMES)} or exactly kp, ki, kd "
+        "(shared by both joints)"
+    )
+
+
+def result_record(
+    gains: np.ndarray, preset: str, test: str, seed: int, batch: EpisodeBatch, i: int = 0
+) -> dict[str, Any]:
+    """The JSON record of row ``i`` (keys of issue 4 item 9)."""
+    metrics: dict[str, Any] = {}
+    for key in METRIC_KEYS:
+        metrics[key] = [float(v) for v in batch.metrics[key][i]]
+        if key in batch.reasons[i]:
+            metrics[f"{key}_reason"] = batch.reasons[i][key]
+    return {
+        "gains": {n: float(v) for n, v in zip(GAIN_NAMES, gains, strict=True)},
+        "preset": preset,
+        "test": test,
+        "seed": int(seed),
+        "cost": float(batch.cost[i]),
+        "diverged": bool(batch.diverged[i]),
+        "t_diverged_s": float(batch.metrics["t_diverged_s"][i]),
+        "metrics": metrics,
+    }
+
+
+def run_evaluate(args: argparse.Namespace) -> int:
+    """Simulate one gain set and print (and optionally write) its metrics."""
+    gains = gains_from_text(args.gains)
+    task = ExoTask(args.preset, test=args.test)
+    ctx = task.nominal_context(args.test)
+    batch = task.evaluate(gains[None, :], [ctx])
+    rec = result_record(gains, args.preset, args.test, args.seed, batch)
+    rows = []
+    for key in METRIC_KEYS:
+        rows.append([key, *rec["metrics"][key]])
+    print(f"exoskeleton, preset {args.preset!r}, {args.test} test; gains {rec['gains']}")
+    print(f"cost (eq. 33) = {fmt(rec['cost'])} rad²   diverged = {rec['diverged']}")
+    print(table(["metric", "shoulder", "elbow"], rows))
+    for key in METRIC_KEYS:
+        if f"{key}_reason" in rec["metrics"]:
+            print(f"  {key}: {rec['metrics'][key + '_reason']}")
+    if args.json is not None:
+        write_result(args.json, rec)
+        print(f"wrote {args.json}")
+    return 0
+
+
+# ------------------------------------------------------------------------------- reproduce
+def _controllers(preset: str) -> dict[str, np.ndarray]:
+    out = {"paper Z-N": PAPER_ZN_GAINS.copy()}
+    try:
+        g, _ = exo_ziegler_nichols(preset)
+        out["our Z-N"] = g
+    except ConfigError as exc:
+        print(f"  [{preset}] our Z-N procedure: {exc}")
+    return out
+
+
+def run_reproduce(args: argparse.Namespace) -> int:
+    """Step and sinusoid responses of the baselines in both presets, tables and figures."""
+    from pidgym.viz.exo_plots import plot_angles, plot_currents, plot_errors
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    records: list[dict[str, Any]] = []
+    print("Exoskeleton (RECONSTRUCTED plant: the paper's Table I is lost, so the numbers are not")
+    print("expected to match the paper's; see docs/exoskeleton.md)\n")
+    for preset in ("paper", "default"):
+        ctrls = _controllers(preset)
+        names = list(ctrls)
+        gains = np.stack([ctrls[n] for n in names])
+        for test in TESTS:
+            task = ExoTask(preset, test=test)
+            ctx = task.nominal_context(test)
+            batch = task.evaluate(gains, [ctx] * len(names))
+            res = batch.extra["sim"]
+            rows = []
+            for i, name in enumerate(names):
+                rec = result_record(gains[i], preset, test, 0, batch, i)
+                rec["controller"] = name
+                records.append(rec)
+                m = rec["metrics"]
+                for j, joint in enumerate(("shoulder", "elbow")):
+                    if test == "step":
+                        rows.append([joint, name, m["overshoot_pct"][j], m["rise_time_s"][j],
+                                     m["mae_rad"][j], m["rmse_rad"][j], m["settling_time_s"][j],
+                                     m["peak_current_a"][j], rec["cost"]])  # fmt: skip
+                    else:
+                        rows.append([joint, name, m["mae_rad"][j], m["rmse_rad"][j],
+                                     m["max_error_rad"][j], m["peak_current_a"][j], rec["cost"]])  # fmt: skip
+            for joint in ("shoulder", "elbow"):
+                if test == "step":
+                    pt = PAPER_TABLE_III[joint]
+                    rows.append([joint, "PAPER Normal-PID", pt["overshoot_pct"], pt["rise_time_s"],
+                                 pt["mae_rad"], pt["rmse_rad"], None, None, None])  # fmt: skip
+                else:
+                    pt4 = PAPER_TABLE_IV[joint]
+                    rows.append([joint, "PAPER Normal-PID", pt4["mae_rad"], pt4["rmse_rad"],
+                                 pt4["col_c"], None, None])  # fmt: skip
+            if test == "step":
+                head = ["joint", "controller", "overshoot %", "rise s", "MAE rad", "RMSE rad",
+                        "settle s", "peak A", "eq.33"]  # fmt: skip
+                title = "Table III (step)"
+            else:
+                head = ["joint", "controller", "MAE rad", "RMSE rad", "max err rad", "peak A", "eq.33"]
+                title = "Table IV (sinusoid; paper column C unidentified, shown under max err)"
+            print(f"== preset {preset!r}: {title} ==")
+            print(table(head, rows))
+            print()
+            q_m = {n: res.q_m[i] for i, n in enumerate(names)}
+            cur = {n: res.current[i] for i, n in enumerate(names)}
+            q_h = res.q_h[0]
+            figs = {"step": (8, 9), "sinusoid": (10, 11)}[test]
+            for j, fig_no in enumerate(figs):
+                plot_angles(res.t, q_h, q_m, j,
+                            f"{test} response, {('shoulder', 'elbow')[j]} (cf. Fig. {fig_no}), preset {preset}",
+                            out / f"{preset}_fig{fig_no}_{test}_{('shoulder', 'elbow')[j]}.png")  # fmt: skip
+            plot_errors(res.t, q_h, q_m, f"{test} tracking errors, preset {preset}",
+                        out / f"{preset}_{test}_errors.png")  # fmt: skip
+            plot_currents(res.t, cur, f"{test} motor currents, preset {preset}",
+                          out / f"{preset}_{test}_currents.png")  # fmt: skip
+    write_result(out / "exo_reproduce.json", {"results": records})
+    print(f"figures and exo_reproduce.json written to {out}")
+    return 0

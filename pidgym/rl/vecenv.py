@@ -1,0 +1,186 @@
+"""An SB3 ``VecEnv`` over pidgym's native batched gain-tuning vector envs.
+
+:class:`BatchedGainVecEnv` turns a :class:`pidgym.envs.base.GainTuningVectorEnv` (what
+``gym.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point")`` returns) into a
+stable-baselines3 :class:`~stable_baselines3.common.vec_env.VecEnv`, so SB3 collects ``N``
+episodes per batched simulation call instead of ``N`` separate ones.
+
+Conventions (one step = one whole closed-loop episode):
+
+* every step ends every episode: ``dones`` is all ``True``, ``infos[i]["terminal_observation"]``
+  holds the observation the gains were chosen for, the returned observations are already
+  those of the next episodes (Gymnasium's SAME_STEP autoreset, which is SB3's convention);
+* ``seed(s)`` makes the next ``reset`` seed sub-env ``i`` with ``s + i`` (as SB3 and the
+  native env do), so row ``i`` equals a single env reset with ``seed = s + i`` and stepped
+  with the same actions;
+* the training reward is a documented, monotone transform of the episode cost
+  (:data:`REWARDS`); ``infos[i]["cost"]`` and ``infos[i]["episode"]["r"] = -cost`` always hold
+  the untransformed cost, so logs stay in cost units;
+* :attr:`BatchedGainVecEnv.n_episodes` counts every simulated episode (the budget unit) and
+  :attr:`BatchedGainVecEnv.trace` records ``(episodes so far, best cost so far, batch mean
+  cost)`` after every step, with the best gains seen in :attr:`BatchedGainVecEnv.best_gains`.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from stable_baselines3.common.vec_env import VecEnv
+
+from pidgym.envs.base import GainTuningVectorEnv
+from pidgym.errors import ConfigError
+
+REWARDS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "neg_cost": lambda c: -c,
+    "neg_log_cost": lambda c: -np.log(c + 1e-12),
+}
+"""Training-reward transforms of the episode cost ``c >= 0``.
+
+``neg_cost`` is the env's own reward. ``neg_log_cost`` (the default for training) is
+``-log(c + 1e-12)``: the same ordering of gain sets, but a diverged run's penalty (1000-2000
+on the Delta robot against ~0.2-5 for working gains; 10-20 against ~1e-5-1e-2 on the
+exoskeleton) no longer dominates the value function's regression targets and the policy
+gradient. Evaluation always uses the untransformed cost.
+"""
+
+
+class BatchedGainVecEnv(VecEnv):
+    """SB3 ``VecEnv`` adapter over one native :class:`GainTuningVectorEnv` (module docstring).
+
+    Parameters
+    ----------
+    venv : GainTuningVectorEnv
+        The native batched env (its ``num_envs`` becomes this adapter's).
+    reward : {"neg_cost", "neg_log_cost"}
+        Training reward transform (:data:`REWARDS`).
+    """
+
+    def __init__(self, venv: GainTuningVectorEnv, reward: str = "neg_log_cost") -> None:
+        base = getattr(venv, "unwrapped", venv)
+        if not isinstance(base, GainTuningVectorEnv):
+            raise ConfigError(
+                f"expected a pidgym GainTuningVectorEnv (gym.make_vec(..., "
+                f"vectorization_mode='vector_entry_point')), got {type(venv).__name__}"
+            )
+        if reward not in REWARDS:
+            raise ConfigError(f"unknown reward {reward!r}; valid: {sorted(REWARDS)}")
+        self.venv = base
+        self.reward_name = reward
+        self._reward = REWARDS[reward]
+        self.render_mode = None
+        super().__init__(base.num_envs, base.single_observation_space, base.single_action_space)
+        self._actions: np.ndarray | None = None
+        self.n_episodes = 0
+        self.best_cost = np.inf
+        self.best_gains: np.ndarray | None = None
+        self.trace: list[tuple[int, float, float]] = []
+        self._t0 = time.perf_counter()
+
+    @property
+    def task(self) -> Any:
+        """The :class:`~pidgym.envs.base.Task` being simulated."""
+        return self.venv.task
+
+    # ------------------------------------------------------------------ VecEnv API
+    def reset(self) -> np.ndarray:
+        seeds = self._seeds
+        seed: Sequence[int | None] | None = None if all(s is None for s in seeds) else seeds
+        if seed is not None and any(s is None for s in seeds):
+            raise ConfigError("either all or none of the sub-env seeds must be set")
+        options = self._options[0] if self._options and self._options[0] else None
+        obs, info = self.venv.reset(seed=list(seed) if seed is not None else None, options=options)
+        noise = info.get("noise_seed")
+        self.reset_infos = [
+            {"noise_seed": int(noise[i])} if noise is not None else {} for i in range(self.num_envs)
+        ]
+        self._reset_seeds()
+        self._reset_options()
+        return obs
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = np.asarray(actions)
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
+        if self._actions is None:
+            raise RuntimeError("step_wait() without step_async()")
+        actions = self._actions.reshape(self.num_envs, -1)
+        self._actions = None
+        obs, _, term, trunc, info = self.venv.step(actions)
+        final = info["final_info"]
+        cost = np.asarray(final["cost"], dtype=float)
+        rewards = self._reward(cost).astype(np.float32)
+        self.n_episodes += self.num_envs
+        i_best = int(np.argmin(cost))
+        if cost[i_best] < self.best_cost:
+            self.best_cost = float(cost[i_best])
+            self.best_gains = np.asarray(final["gains"][i_best], dtype=float).copy()
+        self.trace.append((self.n_episodes, self.best_cost, float(np.mean(cost))))
+        elapsed = time.perf_counter() - self._t0
+        final_obs = info["final_obs"]
+        infos: list[dict[str, Any]] = []
+        for i in range(self.num_envs):
+            infos.append(
+                {
+                    "cost": float(cost[i]),
+                    "diverged": bool(final["diverged"][i]),
+                    "gains": np.asarray(final["gains"][i], dtype=float).copy(),
+                    "noise_seed": int(final["noise_seed"][i]),
+                    "terminal_observation": final_obs[i].copy(),
+                    "TimeLimit.truncated": bool(trunc[i] and not term[i]),
+                    "episode": {"r": float(-cost[i]), "l": 1, "t": round(elapsed, 6)},
+                }
+            )
+        dones = np.logical_or(term, trunc)
+        return obs, rewards, dones, infos
+
+    def close(self) -> None:
+        self.venv.close()
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [getattr(self.venv, attr_name) for _ in self._indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        setattr(self.venv, attr_name, value)
+
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any
+    ) -> list[Any]:
+        method = getattr(self.venv, method_name)
+        return [method(*method_args, **method_kwargs) for _ in self._indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type[gym.Wrapper], indices: Any = None) -> list[bool]:
+        return [False for _ in self._indices(indices)]
+
+    def _indices(self, indices: Any) -> list[int]:
+        if indices is None:
+            return list(range(self.num_envs))
+        if isinstance(indices, int):
+            return [indices]
+        return list(indices)
+
+
+def make_vec_env(
+    env_id: str,
+    n_envs: int,
+    env_kwargs: Mapping[str, Any] | None = None,
+    reward: str = "neg_log_cost",
+) -> BatchedGainVecEnv:
+    """Build the native batched env of ``env_id`` and wrap it for SB3.
+
+    ``env_kwargs`` go to the env's constructor (e.g. ``randomize=True``, ``waypoints=…``).
+    """
+    import pidgym  # noqa: F401  registers the environments
+
+    if int(n_envs) < 1:
+        raise ConfigError(f"n_envs must be >= 1, got {n_envs}")
+    venv = gym.make_vec(
+        env_id,
+        num_envs=int(n_envs),
+        vectorization_mode="vector_entry_point",
+        **dict(env_kwargs or {}),
+    )
+    return BatchedGainVecEnv(venv, reward=reward)
