@@ -44,8 +44,17 @@ def test_spaces_and_info():
     assert env.observation_space.contains(obs)
     _, reward, terminated, truncated, info = env.step(np.zeros(6, dtype=np.float32))
     assert terminated and not truncated and reward == pytest.approx(-info["cost"])
-    for key in ("rmse_rad", "mae_rad", "max_error_rad", "overshoot_pct", "rise_time_s",
-                "settling_time_s", "peak_current_a", "mse_rad2", "gains"):  # fmt: skip
+    for key in (
+        "rmse_rad",
+        "mae_rad",
+        "max_error_rad",
+        "overshoot_pct",
+        "rise_time_s",
+        "settling_time_s",
+        "peak_current_a",
+        "mse_rad2",
+        "gains",
+    ):
         assert key in info
     assert np.shape(info["rmse_rad"]) == (2,)
     shared = gym.make("ExoPID-v0", shared_gains=True)
@@ -54,7 +63,9 @@ def test_spaces_and_info():
 
 def test_vector_env_equals_single_envs_with_diverging_row():
     n = 3
-    venv = gym.make_vec("ExoPID-v0", num_envs=n, vectorization_mode="vector_entry_point", preset="paper")
+    venv = gym.make_vec(
+        "ExoPID-v0", num_envs=n, vectorization_mode="vector_entry_point", preset="paper"
+    )
     assert venv.metadata["autoreset_mode"] == gym.vector.AutoresetMode.SAME_STEP
     obs, _ = venv.reset(seed=11)
     actions = np.stack([DIVERGING, np.zeros(6, np.float32), np.full(6, 0.5, np.float32)])
@@ -109,8 +120,10 @@ def test_presets_are_documented_differences():
     assert p.jacobian_at == "human" and PAPER.step_duration == 0.0 and PAPER.dt == 1e-4
     assert d.current_limit == 10.0 and d.voltage_limit == 24.0 and d.back_emf and d.armature_lag
     assert d.jacobian_at == "robot" and DEFAULT.step_duration == 0.3
-    assert DEFAULT.controller.derivative == "filtered" and DEFAULT.controller.anti_windup == "backcalc"
-    with pytest.raises(Exception):
+    assert (
+        DEFAULT.controller.derivative == "filtered" and DEFAULT.controller.anti_windup == "backcalc"
+    )
+    with pytest.raises(AttributeError):
         PAPER.params.kf = 1.0  # type: ignore[misc]
 
 
@@ -120,8 +133,10 @@ def test_default_preset_is_worth_tuning():
     ours, ult = exo_ziegler_nichols("default")
     assert all(u.ku > 0 and u.tu > 0 for u in ult)
     good = np.array([1.0, 10.0, 0.2236, 1.0, 10.0, 0.2236])
-    b = task.evaluate(np.stack([task.space.lower, good, [30.5, 1.2, 0.98, 25.6, 1.26, 0.118], ours]),
-                      [task.default_context()] * 4)  # fmt: skip
+    b = task.evaluate(
+        np.stack([task.space.lower, good, [30.5, 1.2, 0.98, 25.6, 1.26, 0.118], ours]),
+        [task.default_context()] * 4,
+    )
     assert not b.diverged.any()
     assert b.cost[0] / b.cost[1] > 10
     assert b.cost[2] > 100 * b.cost[1] and b.cost[3] > 100 * b.cost[1]
@@ -134,17 +149,40 @@ def test_paper_preset_has_no_ultimate_gain():
 
 def test_cli_evaluate_json(tmp_path, capsys):
     out = tmp_path / "r.json"
-    rc = main(["evaluate", "exo", "--gains", "kp1=30.5,ki1=1.2,kd1=0.98,kp2=25.6,ki2=1.26,kd2=0.118",
-               "--preset", "paper", "--test", "step", "--seed", "3", "--json", str(out)])  # fmt: skip
+    rc = main(
+        [
+            "evaluate",
+            "exo",
+            "--gains",
+            "kp1=30.5,ki1=1.2,kd1=0.98,kp2=25.6,ki2=1.26,kd2=0.118",
+            "--preset",
+            "paper",
+            "--test",
+            "step",
+            "--seed",
+            "3",
+            "--json",
+            str(out),
+        ]
+    )
     assert rc == 0
     rec = json.loads(out.read_text())
     assert {"gains", "preset", "test", "cost", "diverged", "metrics", "provenance"} <= set(rec)
     assert rec["preset"] == "paper" and rec["test"] == "step" and rec["diverged"] is False
-    for key in ("rmse_rad", "mae_rad", "max_error_rad", "overshoot_pct", "rise_time_s",
-                "settling_time_s", "peak_current_a"):  # fmt: skip
+    for key in (
+        "rmse_rad",
+        "mae_rad",
+        "max_error_rad",
+        "overshoot_pct",
+        "rise_time_s",
+        "settling_time_s",
+        "peak_current_a",
+    ):
         assert len(rec["metrics"][key]) == 2
     assert rec["cost"] == pytest.approx(0.0150, abs=2e-4)
-    rc = main(["evaluate", "exo", "--gains", "kp=1,ki=1,kd=0.1", "--test", "sinusoid", "--json", str(out)])
+    rc = main(
+        ["evaluate", "exo", "--gains", "kp=1,ki=1,kd=0.1", "--test", "sinusoid", "--json", str(out)]
+    )
     rec = json.loads(out.read_text())
     assert rc == 0 and rec["metrics"]["overshoot_pct"] == [None, None]
     assert "not a step test" in rec["metrics"]["overshoot_pct_reason"]

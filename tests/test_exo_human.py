@@ -84,7 +84,9 @@ def test_sampled_reproduces_smooth_function():
 def test_sampled_from_csv(tmp_path):
     path = tmp_path / "m.csv"
     ts = np.linspace(0, 0.5, 11)
-    np.savetxt(path, np.stack([ts, 0.3 + ts, 0.8 - ts], 1), delimiter=",", header="t,q1,q2", comments="")
+    np.savetxt(
+        path, np.stack([ts, 0.3 + ts, 0.8 - ts], 1), delimiter=",", header="t,q1,q2", comments=""
+    )
     m = SampledMotion.from_csv(str(path))
     np.testing.assert_allclose(m.evaluate([0.25])[0][0], [0.55, 0.55], atol=1e-12)
     bad = tmp_path / "bad.csv"

@@ -15,7 +15,9 @@ from pidgym.metrics import mae, max_error, rmse, step_metrics
 
 def _second_order(t, zeta, wn):
     wd = wn * np.sqrt(1 - zeta**2)
-    return 1 - np.exp(-zeta * wn * t) * (np.cos(wd * t) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * t))
+    return 1 - np.exp(-zeta * wn * t) * (
+        np.cos(wd * t) + zeta / np.sqrt(1 - zeta**2) * np.sin(wd * t)
+    )
 
 
 @pytest.mark.parametrize("zeta", [0.2, 0.5, 0.7])

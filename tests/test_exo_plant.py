@@ -23,24 +23,50 @@ def test_appendix_a_symbolic():
     c2 = sp.cos(q2)
     M = sp.Matrix(
         [
-            [m1 * Lg1**2 + m2 * (L1**2 + Lg2**2) + 2 * m2 * Lg2 * L1 * c2 + I1 + I2, m2 * Lg2**2 + m2 * Lg2 * L1 * c2 + I2],
+            [
+                m1 * Lg1**2 + m2 * (L1**2 + Lg2**2) + 2 * m2 * Lg2 * L1 * c2 + I1 + I2,
+                m2 * Lg2**2 + m2 * Lg2 * L1 * c2 + I2,
+            ],
             [m2 * Lg2**2 + m2 * Lg2 * L1 * c2 + I2, m2 * Lg2**2 + I2],
         ]
     )
-    Hn = (4 * I1 * m2 * L2**2 + 16 * I1 * I2 + 4 * m2**2 * L1**2 * L2**2 + 16 * m2 * L1**2 * I2
-          + m1 * L1**2 * m2 * L2**2 + 4 * m1 * L1**2 * I2 - 4 * m2**2 * L1**2 * L2**2 * c2**2)  # fmt: skip
-    H = sp.Matrix(
-        [
-            [4 * (m2 * L2**2 + 4 * I2), -4 * (4 * I2 + 2 * m2 * L1 * L2 * c2 + m2 * L2**2)],
-            [-4 * (4 * I2 + 2 * m2 * L1 * L2 * c2 + m2 * L2**2),
-             4 * (4 * I1 + 4 * m2 * L1**2 + 4 * m2 * L1 * L2 * c2) + 4 * (m2 * L2**2 + m1 * L1**2 + 4 * I2)],
-        ]
-    ) / Hn  # fmt: skip
+    Hn = (
+        4 * I1 * m2 * L2**2
+        + 16 * I1 * I2
+        + 4 * m2**2 * L1**2 * L2**2
+        + 16 * m2 * L1**2 * I2
+        + m1 * L1**2 * m2 * L2**2
+        + 4 * m1 * L1**2 * I2
+        - 4 * m2**2 * L1**2 * L2**2 * c2**2
+    )
+    H = (
+        sp.Matrix(
+            [
+                [4 * (m2 * L2**2 + 4 * I2), -4 * (4 * I2 + 2 * m2 * L1 * L2 * c2 + m2 * L2**2)],
+                [
+                    -4 * (4 * I2 + 2 * m2 * L1 * L2 * c2 + m2 * L2**2),
+                    4 * (4 * I1 + 4 * m2 * L1**2 + 4 * m2 * L1 * L2 * c2)
+                    + 4 * (m2 * L2**2 + m1 * L1**2 + 4 * I2),
+                ],
+            ]
+        )
+        / Hn
+    )
     Mh = M.subs({Lg1: L1 / 2, Lg2: L2 / 2})
     assert sp.simplify(Mh * H - sp.eye(2)) == sp.zeros(2, 2)
     assert sp.simplify(sp.expand(16 * Mh.det()) - Hn) == 0
     # and the implementation's M is the corrected (11'): numerically equal to the sympy matrix
-    vals = {m1: P.m1, m2: P.m2, L1: P.l1, L2: P.l2, Lg1: P.lg1, Lg2: P.lg2, I1: P.i1, I2: P.i2, q2: 0.7}
+    vals = {
+        m1: P.m1,
+        m2: P.m2,
+        L1: P.l1,
+        L2: P.l2,
+        Lg1: P.lg1,
+        Lg2: P.lg2,
+        I1: P.i1,
+        I2: P.i2,
+        q2: 0.7,
+    }
     ref = np.array(M.subs(vals).evalf(), dtype=float)
     np.testing.assert_allclose(ex.mass_matrix([0.3, 0.7], P), ref, rtol=1e-13)
 
@@ -86,7 +112,10 @@ def test_energy_conserved_free_undamped_arm(g):
 def test_gravity_is_gradient_of_potential():
     q = np.array([0.7, -0.4])
     h = 1e-6
-    grad = [(ex.potential_energy(q + h * e, P) - ex.potential_energy(q - h * e, P)) / (2 * h) for e in np.eye(2)]
+    grad = [
+        (ex.potential_energy(q + h * e, P) - ex.potential_energy(q - h * e, P)) / (2 * h)
+        for e in np.eye(2)
+    ]
     np.testing.assert_allclose(ex.gravity(q, P), grad, rtol=1e-7)
     np.testing.assert_allclose(ex.gravity([0.0, 0.0], P), 0.0, atol=1e-15)
 
@@ -97,14 +126,19 @@ def test_jacobian_is_dp_dq(q1, q2):
     q = np.array([q1, q2])
     h = 1e-6
     num = np.stack(
-        [(ex.forward_kinematics(q + h * e, P) - ex.forward_kinematics(q - h * e, P)) / (2 * h) for e in np.eye(2)],
+        [
+            (ex.forward_kinematics(q + h * e, P) - ex.forward_kinematics(q - h * e, P)) / (2 * h)
+            for e in np.eye(2)
+        ],
         axis=1,
     )
     np.testing.assert_allclose(ex.jacobian(q, P), num, atol=1e-8)
 
 
 def test_hanging_arm_points_down():
-    np.testing.assert_allclose(ex.forward_kinematics([0.0, 0.0], P), [0.0, -(P.l1 + P.l2)], atol=1e-15)
+    np.testing.assert_allclose(
+        ex.forward_kinematics([0.0, 0.0], P), [0.0, -(P.l1 + P.l2)], atol=1e-15
+    )
 
 
 @pytest.mark.parametrize("where", ["human", "robot"])
@@ -112,7 +146,9 @@ def test_interaction_rate_is_exact_time_derivative(where):
     p = P.replace(jacobian_at=where)
 
     def qh(t):
-        return np.array([0.3 + 0.4 * np.sin(3 * t), 0.8 + 0.2 * t]), np.array([1.2 * np.cos(3 * t), 0.2])
+        return np.array([0.3 + 0.4 * np.sin(3 * t), 0.8 + 0.2 * t]), np.array(
+            [1.2 * np.cos(3 * t), 0.2]
+        )
 
     def qm(t):
         return np.array([0.35 + 0.1 * t**2, 0.7 - 0.3 * t]), np.array([0.2 * t, -0.3])
@@ -129,8 +165,14 @@ def test_interaction_rate_is_exact_time_derivative(where):
 def test_interaction_stiffness_symmetric_psd(q1, q2):
     q = np.array([q1, q2])
     h = 1e-6
-    k = np.stack([(ex.interaction_torque(q + h * e, q, P)[0] - ex.interaction_torque(q - h * e, q, P)[0]) / (2 * h)
-                  for e in np.eye(2)], axis=1)  # fmt: skip
+    k = np.stack(
+        [
+            (ex.interaction_torque(q + h * e, q, P)[0] - ex.interaction_torque(q - h * e, q, P)[0])
+            / (2 * h)
+            for e in np.eye(2)
+        ],
+        axis=1,
+    )
     np.testing.assert_allclose(k, k.T, atol=1e-6 * np.abs(k).max())
     j = ex.jacobian(q, P)
     np.testing.assert_allclose(k, P.kf * j.T @ j, rtol=1e-6, atol=1e-6)
@@ -142,7 +184,12 @@ def test_horizontal_reference_fk_would_be_skew():
     q = np.array([0.5, 1.0])
 
     def p_h(q):
-        return np.array([P.l1 * np.cos(q[0]) + P.l2 * np.cos(q.sum()), P.l1 * np.sin(q[0]) + P.l2 * np.sin(q.sum())])
+        return np.array(
+            [
+                P.l1 * np.cos(q[0]) + P.l2 * np.cos(q.sum()),
+                P.l1 * np.sin(q[0]) + P.l2 * np.sin(q.sum()),
+            ]
+        )
 
     h = 1e-6
     dp = np.stack([(p_h(q + h * e) - p_h(q - h * e)) / (2 * h) for e in np.eye(2)], axis=1)
@@ -166,7 +213,9 @@ def test_payload_adds_wrist_load():
     q = np.array([0.6, 0.9])
     pp = ex.with_payload(P, 1.5)
     dg = ex.gravity(q, pp) - ex.gravity(q, P)
-    expect = 1.5 * P.g * np.array([P.l1 * np.sin(q[0]) + P.l2 * np.sin(q.sum()), P.l2 * np.sin(q.sum())])
+    expect = (
+        1.5 * P.g * np.array([P.l1 * np.sin(q[0]) + P.l2 * np.sin(q.sum()), P.l2 * np.sin(q.sum())])
+    )
     np.testing.assert_allclose(dg, expect, rtol=1e-12)
     assert ex.with_payload(P, 0.0) is P
     with pytest.raises(ParameterError):

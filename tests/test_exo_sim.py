@@ -22,7 +22,9 @@ Q0 = (0.3, 0.8)
 
 
 def test_paper_step_matches_reconstruction_section_6_3():
-    res = simulate_exo(PAPER_ZN_GAINS, PAPER.params, PAPER.controller, StepMotion(Q0, 0.5), vel_lim=1e4)
+    res = simulate_exo(
+        PAPER_ZN_GAINS, PAPER.params, PAPER.controller, StepMotion(Q0, 0.5), vel_lim=1e4
+    )
     assert not res.diverged[0]
     np.testing.assert_allclose(res.mae[0], [0.027, 0.023], atol=0.0015)
     np.testing.assert_allclose(res.rmse[0], [0.137, 0.106], atol=0.0015)
@@ -47,7 +49,9 @@ def test_paper_sinusoid_matches_reconstruction():
 
 @pytest.mark.parametrize("preset", [PAPER, DEFAULT])
 def test_human_at_rest_keeps_robot_at_rest(preset):
-    res = simulate_exo(PAPER_ZN_GAINS, preset.params, preset.controller, StepMotion(Q0, 0.0), t_end=0.5)
+    res = simulate_exo(
+        PAPER_ZN_GAINS, preset.params, preset.controller, StepMotion(Q0, 0.0), t_end=0.5
+    )
     assert np.abs(res.q_m[0] - np.array(Q0)).max() < 1e-10
 
 
@@ -84,18 +88,24 @@ def test_linearised_loop_assistive_stable_literal_unstable():
 
 
 def test_default_limits_respected():
-    res = simulate_exo(PAPER_ZN_GAINS * 5, DEFAULT.params, DEFAULT.controller, SmoothStepMotion(Q0, 0.5, 0.3))
+    res = simulate_exo(
+        PAPER_ZN_GAINS * 5, DEFAULT.params, DEFAULT.controller, SmoothStepMotion(Q0, 0.5, 0.3)
+    )
     assert res.peak_current.max() <= 10.0 + 1e-9
     p = ExoParams(current_limit=3.0)
-    res = simulate_exo(PAPER_ZN_GAINS, p, ExoPIDConfig(anti_windup="clamp"), StepMotion(Q0, 0.5), vel_lim=1e4)
+    res = simulate_exo(
+        PAPER_ZN_GAINS, p, ExoPIDConfig(anti_windup="clamp"), StepMotion(Q0, 0.5), vel_lim=1e4
+    )
     assert res.peak_current.max() <= 3.0 + 1e-12
 
 
 def test_anti_windup_modes_differ_under_saturation():
     p = ExoParams(current_limit=2.0, voltage_limit=24.0, back_emf=True, jacobian_at="robot")
     m = SmoothStepMotion(Q0, 0.5, 0.3)
-    costs = [simulate_exo(PAPER_ZN_GAINS * [1, 8, 1, 1, 8, 1], p, ExoPIDConfig(anti_windup=aw), m).mse[0]
-             for aw in ("none", "clamp", "backcalc")]  # fmt: skip
+    costs = [
+        simulate_exo(PAPER_ZN_GAINS * [1, 8, 1, 1, 8, 1], p, ExoPIDConfig(anti_windup=aw), m).mse[0]
+        for aw in ("none", "clamp", "backcalc")
+    ]
     assert len({round(c, 12) for c in costs}) == 3
 
 
@@ -127,8 +137,12 @@ def test_batched_equals_single_rows():
 
 def test_step_size_converges():
     m = SmoothStepMotion(Q0, 0.5, 0.3)
-    f = [simulate_exo(PAPER_ZN_GAINS * 0.2, DEFAULT.params, DEFAULT.controller, m, dt=dt, record_dt=1e-3).mse[0]
-         for dt in (1e-4, 5e-5)]  # fmt: skip
+    f = [
+        simulate_exo(
+            PAPER_ZN_GAINS * 0.2, DEFAULT.params, DEFAULT.controller, m, dt=dt, record_dt=1e-3
+        ).mse[0]
+        for dt in (1e-4, 5e-5)
+    ]
     assert f[0] == pytest.approx(f[1], rel=0.01)
 
 
@@ -156,9 +170,11 @@ motions = [SinusoidMotion((0.3, 0.8), 0.5, 0.5),
            MinimumJerkMotion([[0.3, 0.8], [0.5, 1.0], [0.2, 0.9]], [0.02, 0.02], 0.005),
            StepMotion((0.3, 0.8), 0.5),
            SampledMotion(t, np.stack([0.3 + t, 0.8 - t**2], 1))]
-g = np.array([PAPER_ZN_GAINS, PAPER_ZN_GAINS * 0.5, [0.01, 0.01, 0.01, 0.01, 0.01, 0.1], PAPER_ZN_GAINS])
+low = [0.01, 0.01, 0.01, 0.01, 0.01, 0.1]
+g = np.array([PAPER_ZN_GAINS, PAPER_ZN_GAINS * 0.5, low, PAPER_ZN_GAINS])
 params = [DEFAULT.params, PAPER.params, PAPER.params, DEFAULT.params]
-ctl = [DEFAULT.controller, ExoPIDConfig(derivative="filtered", anti_windup="clamp"), PAPER.controller,
+fc = ExoPIDConfig(derivative="filtered", anti_windup="clamp")
+ctl = [DEFAULT.controller, fc, PAPER.controller,
        ExoPIDConfig(anti_windup="backcalc")]
 r = simulate_exo(g, params, ctl, motions, t_end=0.08, dt=1e-4, err_lim=0.3)
 print(json.dumps({"q": np.nan_to_num(r.q_m, nan=-99.0).tolist(), "acc": r.sum_sq.tolist(),
@@ -169,7 +185,9 @@ print(json.dumps({"q": np.nan_to_num(r.q_m, nan=-99.0).tolist(), "acc": r.sum_sq
 def _run(pure: bool) -> dict:
     env = dict(os.environ)
     env["PIDGYM_PURE_NUMPY"] = "1" if pure else "0"
-    out = subprocess.run([sys.executable, "-c", _PURE_SCRIPT], env=env, capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", _PURE_SCRIPT], env=env, capture_output=True, text=True, check=True
+    )
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 

@@ -43,17 +43,32 @@ def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
         "for both joints (A/(N·m), A/(N·m·s), A·s/(N·m))",
     )
     p.add_argument("--test", choices=TESTS, default="step", help="human test motion (default step)")
-    p.add_argument("--preset", choices=sorted(PRESETS), default="default",
-                   help="model preset (default: default)")  # fmt: skip
-    p.add_argument("--seed", type=int, default=0,
-                   help="seed (recorded; the exoskeleton model has no random input)")  # fmt: skip
-    p.add_argument("--json", type=Path, default=None, metavar="FILE", help="write the result as JSON")
+    p.add_argument(
+        "--preset",
+        choices=sorted(PRESETS),
+        default="default",
+        help="model preset (default: default)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="seed (recorded; the exoskeleton model has no random input)",
+    )
+    p.add_argument(
+        "--json", type=Path, default=None, metavar="FILE", help="write the result as JSON"
+    )
 
 
 def add_reproduce_arguments(p: argparse.ArgumentParser) -> None:
     """Flags of ``pidgym reproduce exo``."""
-    p.add_argument("--out", type=Path, default=Path("results/exo"), metavar="DIR",
-                   help="folder for the figures and the JSON summary (default results/exo)")  # fmt: skip
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results/exo"),
+        metavar="DIR",
+        help="folder for the figures and the JSON summary (default results/exo)",
+    )
 
 
 def gains_from_text(text: str) -> np.ndarray:
@@ -149,27 +164,83 @@ def run_reproduce(args: argparse.Namespace) -> int:
                 m = rec["metrics"]
                 for j, joint in enumerate(("shoulder", "elbow")):
                     if test == "step":
-                        rows.append([joint, name, m["overshoot_pct"][j], m["rise_time_s"][j],
-                                     m["mae_rad"][j], m["rmse_rad"][j], m["settling_time_s"][j],
-                                     m["peak_current_a"][j], rec["cost"]])  # fmt: skip
+                        rows.append(
+                            [
+                                joint,
+                                name,
+                                m["overshoot_pct"][j],
+                                m["rise_time_s"][j],
+                                m["mae_rad"][j],
+                                m["rmse_rad"][j],
+                                m["settling_time_s"][j],
+                                m["peak_current_a"][j],
+                                rec["cost"],
+                            ]
+                        )
                     else:
-                        rows.append([joint, name, m["mae_rad"][j], m["rmse_rad"][j],
-                                     m["max_error_rad"][j], m["peak_current_a"][j], rec["cost"]])  # fmt: skip
+                        rows.append(
+                            [
+                                joint,
+                                name,
+                                m["mae_rad"][j],
+                                m["rmse_rad"][j],
+                                m["max_error_rad"][j],
+                                m["peak_current_a"][j],
+                                rec["cost"],
+                            ]
+                        )
             for joint in ("shoulder", "elbow"):
                 if test == "step":
                     pt = PAPER_TABLE_III[joint]
-                    rows.append([joint, "PAPER Normal-PID", pt["overshoot_pct"], pt["rise_time_s"],
-                                 pt["mae_rad"], pt["rmse_rad"], None, None, None])  # fmt: skip
+                    rows.append(
+                        [
+                            joint,
+                            "PAPER Normal-PID",
+                            pt["overshoot_pct"],
+                            pt["rise_time_s"],
+                            pt["mae_rad"],
+                            pt["rmse_rad"],
+                            None,
+                            None,
+                            None,
+                        ]
+                    )
                 else:
                     pt4 = PAPER_TABLE_IV[joint]
-                    rows.append([joint, "PAPER Normal-PID", pt4["mae_rad"], pt4["rmse_rad"],
-                                 pt4["col_c"], None, None])  # fmt: skip
+                    rows.append(
+                        [
+                            joint,
+                            "PAPER Normal-PID",
+                            pt4["mae_rad"],
+                            pt4["rmse_rad"],
+                            pt4["col_c"],
+                            None,
+                            None,
+                        ]
+                    )
             if test == "step":
-                head = ["joint", "controller", "overshoot %", "rise s", "MAE rad", "RMSE rad",
-                        "settle s", "peak A", "eq.33"]  # fmt: skip
+                head = [
+                    "joint",
+                    "controller",
+                    "overshoot %",
+                    "rise s",
+                    "MAE rad",
+                    "RMSE rad",
+                    "settle s",
+                    "peak A",
+                    "eq.33",
+                ]
                 title = "Table III (step)"
             else:
-                head = ["joint", "controller", "MAE rad", "RMSE rad", "max err rad", "peak A", "eq.33"]
+                head = [
+                    "joint",
+                    "controller",
+                    "MAE rad",
+                    "RMSE rad",
+                    "max err rad",
+                    "peak A",
+                    "eq.33",
+                ]
                 title = "Table IV (sinusoid; paper column C unidentified, shown under max err)"
             print(f"== preset {preset!r}: {title} ==")
             print(table(head, rows))
@@ -179,13 +250,28 @@ def run_reproduce(args: argparse.Namespace) -> int:
             q_h = res.q_h[0]
             figs = {"step": (8, 9), "sinusoid": (10, 11)}[test]
             for j, fig_no in enumerate(figs):
-                plot_angles(res.t, q_h, q_m, j,
-                            f"{test} response, {('shoulder', 'elbow')[j]} (cf. Fig. {fig_no}), preset {preset}",
-                            out / f"{preset}_fig{fig_no}_{test}_{('shoulder', 'elbow')[j]}.png")  # fmt: skip
-            plot_errors(res.t, q_h, q_m, f"{test} tracking errors, preset {preset}",
-                        out / f"{preset}_{test}_errors.png")  # fmt: skip
-            plot_currents(res.t, cur, f"{test} motor currents, preset {preset}",
-                          out / f"{preset}_{test}_currents.png")  # fmt: skip
+                plot_angles(
+                    res.t,
+                    q_h,
+                    q_m,
+                    j,
+                    f"{test} response, {('shoulder', 'elbow')[j]} (cf. Fig. {fig_no}), "
+                    f"preset {preset}",
+                    out / f"{preset}_fig{fig_no}_{test}_{('shoulder', 'elbow')[j]}.png",
+                )
+            plot_errors(
+                res.t,
+                q_h,
+                q_m,
+                f"{test} tracking errors, preset {preset}",
+                out / f"{preset}_{test}_errors.png",
+            )
+            plot_currents(
+                res.t,
+                cur,
+                f"{test} motor currents, preset {preset}",
+                out / f"{preset}_{test}_currents.png",
+            )
     write_result(out / "exo_reproduce.json", {"results": records})
     print(f"figures and exo_reproduce.json written to {out}")
     return 0

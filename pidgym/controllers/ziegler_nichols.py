@@ -151,7 +151,9 @@ def find_ultimate_gain(
     t, y = simulate(np.array([lo]))
     n_sim += 1
     tu = oscillation_period(t, y[0])
-    return UltimateGain(ku=float(np.sqrt(lo * hi)), tu=tu, k_stable=lo, k_unstable=hi, n_simulations=n_sim)
+    return UltimateGain(
+        ku=float(np.sqrt(lo * hi)), tu=tu, k_stable=lo, k_unstable=hi, n_simulations=n_sim
+    )
 
 
 def lti_p_simulator(num: np.ndarray, den: np.ndarray, t_end: float, dt: float) -> Simulator:

@@ -49,7 +49,8 @@ with ``preset`` in ``{"paper", "default"}`` and ``test`` in ``{"step", "sinusoid
 ``overshoot_pct``, ``rise_time_s``, ``settling_time_s``, ``peak_current_a``, and ``mse_rad2``,
 ``t_diverged_s``, the gains; an undefined metric is NaN with a ``<key>_reason``.
 
-The vector version ``gym.make_vec("ExoPID-v0", num_envs=N, vectorization_mode="vector_entry_point")``
+The vector version
+``gym.make_vec("ExoPID-v0", num_envs=N, vectorization_mode="vector_entry_point")``
 simulates all N episodes in one batched call (autoreset mode SAME_STEP, sub-env i seeded
 seed + i).
 

@@ -47,7 +47,11 @@ class StepMetrics:
 
     def as_dict(self) -> dict[str, np.ndarray]:
         """``{overshoot_pct, rise_time_s, settling_time_s}``."""
-        return {OVERSHOOT: self.overshoot_pct, RISE: self.rise_time_s, SETTLING: self.settling_time_s}
+        return {
+            OVERSHOOT: self.overshoot_pct,
+            RISE: self.rise_time_s,
+            SETTLING: self.settling_time_s,
+        }
 
 
 def _check(t: Any, y: Any, y0: Any, target: Any, valid: Any) -> tuple[np.ndarray, ...]:
@@ -172,7 +176,11 @@ def _masked_err(err: Any, valid: Any) -> tuple[np.ndarray, np.ndarray]:
     e = np.asarray(err, dtype=float)
     if e.ndim != 3:
         raise ShapeError(f"errors must have shape (batch, n_samples, n_axes), got {e.shape}")
-    v = np.isfinite(e) if valid is None else np.asarray(valid, dtype=bool)[:, :, None] & np.isfinite(e)
+    v = (
+        np.isfinite(e)
+        if valid is None
+        else np.asarray(valid, dtype=bool)[:, :, None] & np.isfinite(e)
+    )
     return e, v
 
 

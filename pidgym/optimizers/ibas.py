@@ -126,17 +126,20 @@ class IBAS(BeetleBase):
         super()._init_state()
         self.z = self._guard(self.rng.uniform(-1.0, 1.0, self.dim), self.config.z0_min)
 
+    def _invalid(self, z: np.ndarray, tiny: float) -> np.ndarray:
+        """Components with ``|z| < tiny`` or ``z = a_x / k`` (k integer: maps to sin(k pi))."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            k = self.config.a_x / z
+        return (np.abs(z) < tiny) | (np.abs(k - np.round(k)) < 1e-12 * np.maximum(1.0, np.abs(k)))
+
     def _guard(self, z: np.ndarray, tiny: float) -> np.ndarray:
-        """Re-draw components that are ~0 or that map onto sin(k pi) = 0."""
-        a = self.config.a_x
+        """Re-draw invalid components from U(-1, 1); re-drawn ones must pass the z0 guard."""
+        bad = self._invalid(z, tiny)
         for _ in range(1000):
-            with np.errstate(divide="ignore", invalid="ignore"):
-                k = a / z
-            bad = (np.abs(z) < tiny) | (np.abs(k - np.round(k)) < 1e-12 * np.maximum(1, np.abs(k)))
             if not bad.any():
                 return z
             z = np.where(bad, self.rng.uniform(-1.0, 1.0, z.shape[0]), z)
-            tiny = max(tiny, self.config.z0_min)
+            bad = bad & self._invalid(z, self.config.z0_min)
         raise RuntimeError("could not draw a valid chaotic state")  # pragma: no cover
 
     def _direction(self) -> np.ndarray:

@@ -179,9 +179,7 @@ class ExoParams:
             if math.isnan(v) or v <= 0.0:
                 raise ParameterError(f"{name} must be > 0 (or inf for none), got {v}")
         if self.jacobian_at not in ("human", "robot"):
-            raise ConfigError(
-                f"jacobian_at must be 'human' or 'robot', got {self.jacobian_at!r}"
-            )
+            raise ConfigError(f"jacobian_at must be 'human' or 'robot', got {self.jacobian_at!r}")
         # the arm plus motors must have a positive-definite inertia at every posture
         if self.joint_inertia_floor() <= 0.0:
             raise ParameterError("the inertia matrix M + diag(J_m) is singular for these values")
@@ -448,7 +446,16 @@ def interaction_kernel(
     out = np.empty((n, 4))
     for b in range(n):
         r = _interaction_row(
-            qh[b, 0], qh[b, 1], qdh[b, 0], qdh[b, 1], qm[b, 0], qm[b, 1], qdm[b, 0], qdm[b, 1], pv, b
+            qh[b, 0],
+            qh[b, 1],
+            qdh[b, 0],
+            qdh[b, 1],
+            qm[b, 0],
+            qm[b, 1],
+            qdm[b, 0],
+            qdm[b, 1],
+            pv,
+            b,
         )
         for k in range(4):
             out[b, k] = r[k]
@@ -641,7 +648,7 @@ def potential_energy(q: Any, params: ExoParams) -> np.ndarray:
 
 
 def paper_inverse_mass_matrix(q2: Any, params: ExoParams) -> np.ndarray:
-    """The paper's closed form (21)-(25) of ``M^{-1}`` (valid only for ``lg = l/2``), ``(..., 2, 2)``.
+    """The paper's closed form (21)-(25) of ``M^{-1}``, ``(..., 2, 2)``, exact at ``lg = l/2``.
 
     Kept as a test oracle (reconstruction §1.3), not used in the simulation.
     """
@@ -659,7 +666,10 @@ def paper_inverse_mass_matrix(q2: Any, params: ExoParams) -> np.ndarray:
     )
     h11 = 4 * (m2 * l2**2 + 4 * i2) / hn
     h12 = -4 * (4 * i2 + 2 * m2 * l1 * l2 * c2 + m2 * l2**2) / hn
-    h22 = (4 * (4 * i1 + 4 * m2 * l1**2 + 4 * m2 * l1 * l2 * c2) + 4 * (m2 * l2**2 + m1 * l1**2 + 4 * i2)) / hn
+    h22 = (
+        4 * (4 * i1 + 4 * m2 * l1**2 + 4 * m2 * l1 * l2 * c2)
+        + 4 * (m2 * l2**2 + m1 * l1**2 + 4 * i2)
+    ) / hn
     return np.stack([np.stack([h11, h12], -1), np.stack([h12, h22], -1)], -2)
 
 

@@ -150,7 +150,7 @@ def _simulate_row(
     acc: np.ndarray,
     stop: np.ndarray,
 ) -> None:
-    """Integrate row ``b`` over ``n_steps`` RK4 steps, writing ``rec[b]``, ``acc[b]``, ``stop[b]``."""
+    """Integrate row ``b`` over ``n_steps`` RK4 steps into ``rec[b]``, ``acc[b]``, ``stop[b]``."""
     x = np.empty((1, N_STATE))
     xt = np.empty((1, N_STATE))
     k1 = np.empty((1, N_STATE + N_AUX))
@@ -238,9 +238,26 @@ def simulate_kernel(
     stop = np.full(nb, -1, dtype=np.int64)
     for b in prange(nb):
         _simulate_row(
-            b, x0, gains, pv, cv, tp, seg, seg_n, smp, smp_h, smp_n,
-            dt, n_steps, rec_every, err_lim, vel_lim, rec, acc, stop,
-        )  # fmt: skip
+            b,
+            x0,
+            gains,
+            pv,
+            cv,
+            tp,
+            seg,
+            seg_n,
+            smp,
+            smp_h,
+            smp_n,
+            dt,
+            n_steps,
+            rec_every,
+            err_lim,
+            vel_lim,
+            rec,
+            acc,
+            stop,
+        )
     return rec, acc, stop
 
 

@@ -59,7 +59,9 @@ def _vec2(x: Any, name: str) -> np.ndarray:
     if arr.ndim == 0:
         arr = np.full(2, float(arr))
     if arr.shape != (2,):
-        raise ShapeError(f"{name} must be a scalar or a (shoulder, elbow) pair, got shape {arr.shape}")
+        raise ShapeError(
+            f"{name} must be a scalar or a (shoulder, elbow) pair, got shape {arr.shape}"
+        )
     if not np.all(np.isfinite(arr)):
         raise TrajectoryError(f"{name} must be finite, got {arr.tolist()}")
     return arr
@@ -98,7 +100,14 @@ def _human_row(
     """Row ``b`` of :func:`human_motion_kernel`: ``(q1, q2, qd1, qd2, qdd1, qdd2)``."""
     kind = tp[b, TP_KIND]
     if kind == KIND_STEP:
-        return tp[b, TP_START] + tp[b, TP_AMP], tp[b, TP_START + 1] + tp[b, TP_AMP + 1], 0.0, 0.0, 0.0, 0.0
+        return (
+            tp[b, TP_START] + tp[b, TP_AMP],
+            tp[b, TP_START + 1] + tp[b, TP_AMP + 1],
+            0.0,
+            0.0,
+            0.0,
+            0.0,
+        )
     if kind == KIND_SINUSOID:
         w = 2.0 * np.pi * tp[b, TP_FREQ]
         ph = tp[b, TP_PHASE]
@@ -343,7 +352,9 @@ def SmoothStepMotion(  # noqa: N802 - a factory that reads like a class
     ``1.875 amplitude / duration``.
     """
     s = _vec2(start, "start")
-    return MinimumJerkMotion(np.stack([s, s + _vec2(amplitude, "amplitude")]), duration, 0.0, t_start)
+    return MinimumJerkMotion(
+        np.stack([s, s + _vec2(amplitude, "amplitude")]), duration, 0.0, t_start
+    )
 
 
 @dataclass(frozen=True, init=False, eq=False)
@@ -399,7 +410,9 @@ class SampledMotion(HumanMotion):
             raise TrajectoryError("sampled trajectory contains NaN or inf")
         if np.any(np.diff(tt) <= 0.0):
             k = int(np.nonzero(np.diff(tt) <= 0.0)[0][0])
-            raise TrajectoryError(f"sample times must increase strictly (t[{k}]={tt[k]}, t[{k + 1}]={tt[k + 1]})")
+            raise TrajectoryError(
+                f"sample times must increase strictly (t[{k}]={tt[k]}, t[{k + 1}]={tt[k + 1]})"
+            )
         if abs(tt[0]) > 1e-12:
             raise TrajectoryError(f"the first sample must be at t = 0, got {tt[0]}")
         if qd is None:

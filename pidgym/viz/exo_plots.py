@@ -103,7 +103,13 @@ def plot_landscape(
     fig = Figure(figsize=(12, 4.8) if grid_2d is not None else (7, 4.8))
     ax = fig.add_subplot(1, 2 if grid_2d is not None else 1, 1)
     ok = np.sort(costs[~diverged])
-    ax.semilogy(np.arange(ok.size), ok, "b.", ms=2, label=f"grid ({ok.size} converged, {int(diverged.sum())} diverged)")
+    ax.semilogy(
+        np.arange(ok.size),
+        ok,
+        "b.",
+        ms=2,
+        label=f"grid ({ok.size} converged, {int(diverged.sum())} diverged)",
+    )
     for k, (name, value) in enumerate(labels.items()):
         ax.axhline(value, color=f"C{k + 1}", ls="--", label=f"{name}: {value:.3g}")
     ax.set(xlabel="grid point (sorted by cost)", ylabel="eq. (33) cost (rad²)", title=title)
@@ -113,8 +119,13 @@ def plot_landscape(
         x, y, z = grid_2d
         ax2 = fig.add_subplot(1, 2, 2)
         m = ax2.pcolormesh(x, y, np.log10(z), shading="nearest", cmap="viridis")
-        ax2.set(xscale="log", yscale="log", xlabel="Kp (both joints, A/(N·m))",
-                ylabel="Kd (both joints, A·s/(N·m))", title="best cost over Ki, log10 rad²")
+        ax2.set(
+            xscale="log",
+            yscale="log",
+            xlabel="Kp (both joints, A/(N·m))",
+            ylabel="Kd (both joints, A·s/(N·m))",
+            title="best cost over Ki, log10 rad²",
+        )
         fig.colorbar(m, ax=ax2)
     fig.tight_layout()
     return _save(fig, path)
