@@ -245,3 +245,24 @@ def test_optimizer_object_and_three_line_usage() -> None:
     assert res.n_evals == opt.n_evals == 900
     assert "ibas" in available_optimizers()
     assert res.as_dict()["best_gains"].keys() == {"x0", "x1", "x2", "x3"}
+
+
+def test_seedsequence_seeds_checkpoint_and_resume(tmp_path: Path) -> None:
+    child = np.random.SeedSequence(2**70 + 12345).spawn(3)[2]  # big entropy, spawn key (2,)
+    full = minimize(sphere, SPACE, "de", 700, seed=child)
+    ck = tmp_path / "ck.npz"
+    n = {"k": 0}
+
+    def dying(X):
+        n["k"] += X.shape[0]
+        if n["k"] > 400:
+            raise KilledError
+        return sphere(X)
+
+    with pytest.raises(KilledError):
+        minimize(dying, SPACE, "de", 700, seed=child, checkpoint=ck, checkpoint_every=2)
+    twin = np.random.SeedSequence(2**70 + 12345).spawn(3)[2]
+    _same(full, minimize(sphere, SPACE, "de", 700, seed=twin, checkpoint=ck, resume=True))
+    other = np.random.SeedSequence(2**70 + 12345).spawn(3)[1]
+    with pytest.raises(ConfigError, match="seed"):
+        minimize(sphere, SPACE, "de", 700, seed=other, checkpoint=ck, resume=True)

@@ -256,17 +256,13 @@ class ExoParams:
 # allocation, so the simulation loop stays fast); the batched ``*_kernel`` functions loop over
 # the rows of ``(batch, n)`` arrays and are what the public wrappers and the tests call.
 @kernel
-def _fk_row(q1: float, q2: float, pv: np.ndarray, b: int) -> tuple[float, float]:
-    l1 = pv[b, PV_L1]
-    l2 = pv[b, PV_L2]
-    q12 = q1 + q2
-    return l1 * np.sin(q1) + l2 * np.sin(q12), -l1 * np.cos(q1) - l2 * np.cos(q12)
-
-
-@kernel
-def _jac_row(
+def _kin_row(
     q1: float, q2: float, w1: float, w2: float, pv: np.ndarray, b: int
-) -> tuple[float, float, float, float, float, float, float, float]:
+) -> tuple[float, float, float, float, float, float, float, float, float, float]:
+    """Wrist position ``p(q)``, ``J = dp/dq`` and ``dJ/dt`` along ``(w1, w2)`` from one set of trig.
+
+    Returns ``(p1, p2, J11, J12, J21, J22, Jd11, Jd12, Jd21, Jd22)``.
+    """
     l1 = pv[b, PV_L1]
     l2 = pv[b, PV_L2]
     s1 = np.sin(q1)
@@ -275,6 +271,8 @@ def _jac_row(
     c12 = np.cos(q1 + q2)
     w12 = w1 + w2
     return (
+        l1 * s1 + l2 * s12,
+        -l1 * c1 - l2 * c12,
         l1 * c1 + l2 * c12,
         l2 * c12,
         l1 * s1 + l2 * s12,
@@ -300,10 +298,8 @@ def _interaction_row(
     b: int,
 ) -> tuple[float, float, float, float]:
     kf = pv[b, PV_KF]
-    ph1, ph2 = _fk_row(qh1, qh2, pv, b)
-    pm1, pm2 = _fk_row(qm1, qm2, pv, b)
-    h11, h12, h21, h22, hd11, hd12, hd21, hd22 = _jac_row(qh1, qh2, wh1, wh2, pv, b)
-    r11, r12, r21, r22, rd11, rd12, rd21, rd22 = _jac_row(qm1, qm2, wm1, wm2, pv, b)
+    ph1, ph2, h11, h12, h21, h22, hd11, hd12, hd21, hd22 = _kin_row(qh1, qh2, wh1, wh2, pv, b)
+    pm1, pm2, r11, r12, r21, r22, rd11, rd12, rd21, rd22 = _kin_row(qm1, qm2, wm1, wm2, pv, b)
     f1 = kf * (ph1 - pm1)
     f2 = kf * (ph2 - pm2)
     # rate of the spring force: Cartesian velocity of the human's minus the robot's wrist
@@ -411,7 +407,9 @@ def forward_kinematics_kernel(q: np.ndarray, pv: np.ndarray) -> np.ndarray:
     n = q.shape[0]
     out = np.empty((n, 2))
     for b in range(n):
-        out[b, 0], out[b, 1] = _fk_row(q[b, 0], q[b, 1], pv, b)
+        r = _kin_row(q[b, 0], q[b, 1], 0.0, 0.0, pv, b)
+        out[b, 0] = r[0]
+        out[b, 1] = r[1]
     return out
 
 
@@ -424,9 +422,9 @@ def jacobian_kernel(q: np.ndarray, qd: np.ndarray, pv: np.ndarray) -> np.ndarray
     n = q.shape[0]
     out = np.empty((n, 8))
     for b in range(n):
-        r = _jac_row(q[b, 0], q[b, 1], qd[b, 0], qd[b, 1], pv, b)
+        r = _kin_row(q[b, 0], q[b, 1], qd[b, 0], qd[b, 1], pv, b)
         for k in range(8):
-            out[b, k] = r[k]
+            out[b, k] = r[2 + k]
     return out
 
 

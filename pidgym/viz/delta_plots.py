@@ -11,20 +11,12 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from pidgym.trajectories.delta_path import JointReference
+from pidgym.viz.common import save_figure as _save
 
 _AXES = ("x", "y", "z")
-
-
-def _save(fig: Figure, path: str | os.PathLike[str]) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=130)
-    return path
 
 
 def plot_reference(

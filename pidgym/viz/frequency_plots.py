@@ -17,12 +17,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from pidgym.controllers.frequency import MonjeSpec, _scalar_gains, loop_response, monje_evaluate
 from pidgym.controllers.pid import PIDGains
 from pidgym.errors import ConfigError
+from pidgym.viz.common import save_figure as _save
 
 __all__ = ["plot_frequency_figures", "plot_loop_bode", "plot_sensitivity"]
 
@@ -50,14 +50,6 @@ def _normalise(controllers: Controllers) -> list[tuple[str, tuple[float, float, 
 
 def _omega(spec: MonjeSpec, omega: np.ndarray | None) -> np.ndarray:
     return np.logspace(-1, 4, 1500) if omega is None else np.asarray(omega, dtype=float)
-
-
-def _save(fig: Figure, path: str | os.PathLike[str]) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=130)
-    return path
 
 
 def plot_loop_bode(

@@ -1,0 +1,60 @@
+"""Computed-torque control of the Delta robot (paper eq. 18).
+
+``τ = M̂(θ) u + Ĉ(θ, θ̇) θ̇ + N̂(θ)``, with ``M̂, Ĉ, N̂`` computed from the *controller's* model
+parameters, which may differ from the plant's (the robustness case uses Table I for the model
+and Table V for the plant). With an exact model the joints become double integrators
+``θ̈ = u`` (eq. 20), and the outer loop is ``u = θ̈d + C(s) e`` (eq. 21; the feed-forward
+``θ̈d`` is optional).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from pidgym._jit import kernel
+from pidgym.plants.delta import DeltaParams, dynamics_terms_k, stack_params
+
+
+@kernel
+def ctc_torque_k(theta, theta_dot, u, pv_model):
+    """Computed torque ``(B, 3)`` N·m for joint angles ``theta`` (rad, as measured), rates
+    ``theta_dot`` (rad/s), outer-loop input ``u`` (rad/s²) and packed model parameters
+    ``pv_model (B, N_PARAMS)``."""
+    M, cqd, N = dynamics_terms_k(theta, theta_dot, pv_model)
+    nb = theta.shape[0]
+    tau = np.empty((nb, 3))
+    for j in range(3):
+        tau[:, j] = M[:, j, 0] * u[:, 0] + M[:, j, 1] * u[:, 1] + M[:, j, 2] * u[:, 2]
+        tau[:, j] += cqd[:, j] + N[:, j]
+    return tau
+
+
+def computed_torque(theta: Any, theta_dot: Any, u: Any, model: DeltaParams) -> np.ndarray:
+    """Friendly wrapper of :func:`ctc_torque_k` for ``(3,)`` or ``(B, 3)`` inputs.
+
+    Parameters
+    ----------
+    theta, theta_dot, u : array_like, shape (3,) or (B, 3)
+        Joint angles (rad), joint rates (rad/s) and the linearised input (rad/s²).
+    model : DeltaParams
+        The controller's model of the robot.
+
+    Returns
+    -------
+    ndarray, shape like ``theta``
+        Joint torques (N·m).
+    """
+    arrays = [np.asarray(a, dtype=float) for a in (theta, theta_dot, u)]
+    one = arrays[0].ndim == 1
+    rows = [np.ascontiguousarray(np.atleast_2d(a)) for a in arrays]
+    for name, a in zip(("theta", "theta_dot", "u"), rows, strict=True):
+        if a.shape[-1] != 3 or a.ndim != 2:
+            raise ValueError(f"{name} must have shape (3,) or (B, 3), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} contains NaN or inf")
+    b = max(r.shape[0] for r in rows)
+    rows = [np.ascontiguousarray(np.broadcast_to(r, (b, 3))) for r in rows]
+    tau = ctc_torque_k(rows[0], rows[1], rows[2], stack_params(model, b))
+    return tau[0] if one else tau

@@ -1,0 +1,95 @@
+"""Benchmark of the exoskeleton simulation: 2 s step test of the ``default`` preset.
+
+For N = 1, 10, 50, 200, 1000 random gain sets (log-uniform in the box, seed 0) it times
+``ExoTask.evaluate`` (the compiled, parallel kernel plus every metric) and prints seconds per
+evaluation, evaluations per second and the speed-up over N = 1; the JIT compile time (first
+call, or loading numba's cache) is reported separately. ``--pure`` also times one evaluation
+of the plain-numpy reference path (``PIDGYM_PURE_NUMPY=1``, in a subprocess) for the speed-up
+over it, and the eq. (33) accuracy of the preset's RK4 step against a 2.5e-5 s reference is
+reported for the N = 50 batch. Writes ``bench_exo.csv`` in ``--out``.
+
+    python scripts/bench_exo.py [--pure] [--out results/bench]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+_PURE = """
+import time, numpy as np
+from pidgym.envs.exo_scenarios import ExoTask
+task = ExoTask("default")
+g = task.space.sample(np.random.default_rng(0), 1)
+t0 = time.perf_counter(); task.evaluate(g, [task.default_context()]); print(time.perf_counter() - t0)
+"""
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", type=int, nargs="+", default=[1, 10, 50, 200, 1000])
+    ap.add_argument("--repeats", type=int, default=3, help="timing repeats (best is kept)")
+    ap.add_argument("--pure", action="store_true", help="also time the plain-numpy path (slow)")
+    ap.add_argument("--out", type=Path, default=Path("results/bench"))
+    args = ap.parse_args()
+
+    t0 = time.perf_counter()
+    from pidgym.envs.exo_scenarios import ExoTask
+
+    task = ExoTask("default")
+    ctx = task.default_context()
+    task.evaluate(task.space.sample(np.random.default_rng(1), 2), [ctx] * 2)
+    compile_s = time.perf_counter() - t0
+    print(f"import + JIT compile/cache load + first call: {compile_s:.2f} s")
+
+    rows = []
+    base = None
+    for n in args.sizes:
+        g = task.space.sample(np.random.default_rng(0), n)
+        best = np.inf
+        for _ in range(args.repeats if n <= 200 else 1):
+            t = time.perf_counter()
+            task.evaluate(g, [ctx] * n)
+            best = min(best, time.perf_counter() - t)
+        per = best / n
+        base = per if base is None else base
+        rows.append({"n": n, "s_per_eval": per, "evals_per_s": 1.0 / per, "speedup_vs_n1": base / per})
+    pure_s = None
+    if args.pure:
+        env = dict(os.environ, PIDGYM_PURE_NUMPY="1")
+        out = subprocess.run([sys.executable, "-c", _PURE], env=env, capture_output=True, text=True, check=True)
+        pure_s = float(out.stdout.strip().splitlines()[-1])
+    for r in rows:
+        r["speedup_vs_pure"] = (pure_s / r["s_per_eval"]) if pure_s else float("nan")
+
+    g = task.space.sample(np.random.default_rng(0), 50)
+    f = task.evaluate(g, [ctx] * 50).cost
+    ref_task = ExoTask(task.preset.with_changes(dt=2.5e-5))
+    f_ref = ref_task.evaluate(g, [ctx] * 50).cost
+    rel = np.abs(f / f_ref - 1.0)
+
+    print(f"{'N':>6} {'ms/eval':>9} {'evals/s':>9} {'x vs N=1':>9} {'x vs pure':>10}")
+    for r in rows:
+        print(f"{r['n']:>6} {1e3 * r['s_per_eval']:>9.2f} {r['evals_per_s']:>9.1f} "
+              f"{r['speedup_vs_n1']:>9.2f} {r['speedup_vs_pure']:>10.1f}")  # fmt: skip
+    if pure_s:
+        print(f"plain-numpy path: {pure_s:.2f} s per evaluation (N = 1)")
+    print(f"eq. (33) at dt = {task.preset.dt:g} s vs 2.5e-5 s (N = 50): "
+          f"median rel. error {np.median(rel):.2e}, max {rel.max():.2e}")  # fmt: skip
+    args.out.mkdir(parents=True, exist_ok=True)
+    with open(args.out / "bench_exo.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    print(f"wrote {args.out / 'bench_exo.csv'}")
+
+
+if __name__ == "__main__":
+    main()
