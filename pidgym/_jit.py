@@ -41,11 +41,12 @@ def parallel_kernel(fn: F) -> F:
     return _numba.njit(cache=True, parallel=True)(fn)  # type: ignore[return-value]
 
 
-def prange(*args: int) -> range:
-    """``numba.prange`` inside compiled kernels, plain ``range`` in the reference."""
-    if PURE_NUMPY or _numba is None:
-        return range(*args)
-    return _numba.prange(*args)  # type: ignore[no-any-return]
+if PURE_NUMPY or _numba is None:
+    prange = range
+    """Plain ``range`` in the reference; ``numba.prange`` when compiled (import it from here:
+    numba only recognises its own ``prange`` object inside a kernel)."""
+else:
+    prange = _numba.prange  # type: ignore[assignment,misc]
 
 
 def is_compiled() -> bool:

@@ -53,6 +53,8 @@ class Args:
     """overhead repeats (the best is reported)"""
     quick: bool = False
     """a fast smoke run (few seeds, small budgets)"""
+    part: str = "ab"
+    """which parts to run: a (overhead), b (final errors) or ab"""
 
 
 ALGOS = {
@@ -163,93 +165,95 @@ def main(args: Args) -> None:
         args.seeds, args.overhead_evals, args.repeats = 3, 5000, 1
     write_json(args.out / "provenance.json", {"provenance": provenance(), "args": vars(args)})
 
-    # ---------------------------------------------------------------- (a) overhead
-    rows = []
-    print("\n(a) ask/tell overhead, microseconds per evaluation (trivial fitness, best of repeats)")
-    print(f"{'algorithm':<13}{'dim':>4}{'batch':>7}{'ask/tell':>10}{'minimize':>10}")
-    for dim in (3, 6):
-        for label in ALGOS:
-            loop, mini = overhead_askt(label, dim, args.overhead_evals, args.repeats)
-            batch = {"bas": 3, "ibas": 3, "psode-async": 1}.get(label, 50)
-            rows.append(
-                {
-                    "algorithm": label,
-                    "dim": dim,
-                    "batch": batch,
-                    "us_per_eval_asktell": loop,
-                    "us_per_eval_minimize": mini,
-                }
-            )
-            print(f"{label:<13}{dim:>4}{batch:>7}{loop:>10.2f}{mini:>10.2f}")
-        sp = overhead_scipy(dim, args.overhead_evals, args.repeats)
-        rows.append(
-            {
-                "algorithm": "scipy-de",
-                "dim": dim,
-                "batch": 50,
-                "us_per_eval_asktell": sp,
-                "us_per_eval_minimize": sp,
-            }
-        )
-        print(f"{'scipy-de':<13}{dim:>4}{50:>7}{sp:>10.2f}{sp:>10.2f}")
-    with open(args.out / "overhead.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-
-    # ---------------------------------------------------------------- (b) final errors
-    erows = []
-    labels = list(ALGOS) + ["scipy-de", "random"]
-    for dim in (3, 6):
-        budget = args.evals_per_dim * dim
-        print(
-            f"\n(b) final error f(best), median [IQR] over {args.seeds} seeds, "
-            f"dim {dim}, budget {budget} evaluations"
-        )
-        print(f"{'function':<11}" + "".join(f"{lab:>25}" for lab in labels))
-        for fn in FUNCTIONS:
-            line = f"{fn:<11}"
-            for label in labels:
-                errs, nfev = [], []
-                t0 = time.perf_counter()
-                for s in range(args.seeds):
-                    prob = shifted_problem(fn, dim, s)
-                    if label == "scipy-de":
-                        e, n = scipy_de_error(prob, budget, s)
-                    elif label == "random":
-                        X = prob.space.sample(np.random.default_rng(1000 + s), budget)
-                        e, n = float(prob(X).min()), budget
-                    else:
-                        name, cfg = _config(label, budget, overhead=False)
-                        res = minimize(prob, prob.space, name, budget, seed=s, config=cfg)
-                        e, n = res.best_f, res.n_evals
-                    errs.append(e)
-                    nfev.append(n)
-                q1, med, q3 = np.percentile(errs, [25, 50, 75])
-                erows.append(
+    if "a" in args.part:
+        # ---------------------------------------------------------------- (a) overhead
+        rows = []
+        print("\n(a) ask/tell overhead, us per evaluation (trivial fitness, best of repeats)")
+        print(f"{'algorithm':<13}{'dim':>4}{'batch':>7}{'ask/tell':>10}{'minimize':>10}")
+        for dim in (3, 6):
+            for label in ALGOS:
+                loop, mini = overhead_askt(label, dim, args.overhead_evals, args.repeats)
+                batch = {"bas": 3, "ibas": 3, "psode-async": 1}.get(label, 50)
+                rows.append(
                     {
-                        "function": fn,
-                        "dim": dim,
                         "algorithm": label,
-                        "budget": budget,
-                        "median": med,
-                        "q1": q1,
-                        "q3": q3,
-                        "iqr": q3 - q1,
-                        "min": min(errs),
-                        "max": max(errs),
-                        "mean_evals": float(np.mean(nfev)),
-                        "seeds": args.seeds,
-                        "seconds": time.perf_counter() - t0,
+                        "dim": dim,
+                        "batch": batch,
+                        "us_per_eval_asktell": loop,
+                        "us_per_eval_minimize": mini,
                     }
                 )
-                line += f"{f'{med:.2e} [{q1:.1e}, {q3:.1e}]':>25}"
-            print(line, flush=True)
-    with open(args.out / "errors.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(erows[0]))
-        w.writeheader()
-        w.writerows(erows)
-    print(f"\nwrote {args.out / 'overhead.csv'} and {args.out / 'errors.csv'}")
+                print(f"{label:<13}{dim:>4}{batch:>7}{loop:>10.2f}{mini:>10.2f}")
+            sp = overhead_scipy(dim, args.overhead_evals, args.repeats)
+            rows.append(
+                {
+                    "algorithm": "scipy-de",
+                    "dim": dim,
+                    "batch": 50,
+                    "us_per_eval_asktell": sp,
+                    "us_per_eval_minimize": sp,
+                }
+            )
+            print(f"{'scipy-de':<13}{dim:>4}{50:>7}{sp:>10.2f}{sp:>10.2f}")
+        with open(args.out / "overhead.csv", "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+
+    if "b" in args.part:
+        # ---------------------------------------------------------------- (b) final errors
+        erows = []
+        labels = list(ALGOS) + ["scipy-de", "random"]
+        for dim in (3, 6):
+            budget = args.evals_per_dim * dim
+            print(
+                f"\n(b) final error f(best), median [IQR] over {args.seeds} seeds, "
+                f"dim {dim}, budget {budget} evaluations"
+            )
+            print(f"{'function':<11}" + "".join(f"{lab:>28}" for lab in labels))
+            for fn in FUNCTIONS:
+                line = f"{fn:<11}"
+                for label in labels:
+                    errs, nfev = [], []
+                    t0 = time.perf_counter()
+                    for s in range(args.seeds):
+                        prob = shifted_problem(fn, dim, s)
+                        if label == "scipy-de":
+                            e, n = scipy_de_error(prob, budget, s)
+                        elif label == "random":
+                            X = prob.space.sample(np.random.default_rng(1000 + s), budget)
+                            e, n = float(prob(X).min()), budget
+                        else:
+                            name, cfg = _config(label, budget, overhead=False)
+                            res = minimize(prob, prob.space, name, budget, seed=s, config=cfg)
+                            e, n = res.best_f, res.n_evals
+                        errs.append(e)
+                        nfev.append(n)
+                    q1, med, q3 = np.percentile(errs, [25, 50, 75])
+                    erows.append(
+                        {
+                            "function": fn,
+                            "dim": dim,
+                            "algorithm": label,
+                            "budget": budget,
+                            "median": med,
+                            "q1": q1,
+                            "q3": q3,
+                            "iqr": q3 - q1,
+                            "min": min(errs),
+                            "max": max(errs),
+                            "mean_evals": float(np.mean(nfev)),
+                            "seeds": args.seeds,
+                            "seconds": time.perf_counter() - t0,
+                        }
+                    )
+                    line += f"{f'{med:.2e} [{q1:.1e}, {q3:.1e}]':>28}"
+                print(line, flush=True)
+        with open(args.out / "errors.csv", "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(erows[0]))
+            w.writeheader()
+            w.writerows(erows)
+    print(f"\nwrote the CSV files under {args.out}")
 
 
 def parse() -> Args:
@@ -261,6 +265,7 @@ def parse() -> Args:
     p.add_argument("--overhead-evals", type=int, default=d.overhead_evals)
     p.add_argument("--repeats", type=int, default=d.repeats)
     p.add_argument("--quick", action="store_true")
+    p.add_argument("--part", choices=["a", "b", "ab"], default=d.part)
     return Args(**vars(p.parse_args()))
 
 

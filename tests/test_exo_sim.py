@@ -10,6 +10,8 @@ import sys
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from pidgym.controllers.exo_pid import PAPER_ZN_GAINS, ExoPIDConfig, check_gains
 from pidgym.envs.exo_scenarios import DEFAULT, PAPER, ExoTask
@@ -85,6 +87,22 @@ def test_linearised_loop_assistive_stable_literal_unstable():
     assert ev_a.real.min() == pytest.approx(-3.7e3, rel=0.05)
     assert ev_l.real.max() > 100
     assert sorted(ev_l.real[ev_l.real > 0]) == pytest.approx([179, 3764], rel=0.05)
+
+
+@pytest.mark.parametrize(
+    "jac,q0,amp,diverges",
+    [
+        ("human", (0.0, 0.0), 1.0, True),
+        ("robot", (0.0, 0.0), 1.0, True),
+        ("robot", Q0, 0.5, True),
+        ("robot", Q0, 0.3, False),
+        ("human", Q0, 0.3, False),
+    ],
+)
+def test_reconstruction_6_4_divergence_findings(jac, q0, amp, diverges):
+    p = PAPER.params.replace(jacobian_at=jac)
+    res = simulate_exo(PAPER_ZN_GAINS, p, PAPER.controller, StepMotion(q0, amp))
+    assert res.diverged[0] == diverges
 
 
 def test_default_limits_respected():
@@ -175,7 +193,7 @@ g = np.array([PAPER_ZN_GAINS, PAPER_ZN_GAINS * 0.5, low, PAPER_ZN_GAINS])
 params = [DEFAULT.params, PAPER.params, PAPER.params, DEFAULT.params]
 fc = ExoPIDConfig(derivative="filtered", anti_windup="clamp")
 ctl = [DEFAULT.controller, fc, PAPER.controller,
-       ExoPIDConfig(anti_windup="backcalc")]
+       ExoPIDConfig(anti_windup="backcalc", control_period=2e-4)]
 r = simulate_exo(g, params, ctl, motions, t_end=0.08, dt=1e-4, err_lim=0.3)
 print(json.dumps({"q": np.nan_to_num(r.q_m, nan=-99.0).tolist(), "acc": r.sum_sq.tolist(),
                   "div": r.diverged.tolist()}))
@@ -196,3 +214,43 @@ def test_compiled_equals_pure_numpy():
     assert a["div"] == b["div"] and any(a["div"])  # includes a diverging row
     np.testing.assert_allclose(np.array(a["q"]), np.array(b["q"]), rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(np.array(a["acc"]), np.array(b["acc"]), rtol=1e-10, atol=1e-14)
+
+
+@settings(max_examples=8, deadline=None)
+@given(
+    st.lists(st.floats(-1.0, 1.0), min_size=12, max_size=12),
+    st.sampled_from(["paper", "default"]),
+)
+def test_batched_equals_single_property(actions, preset):
+    task = ExoTask(preset, randomize=True, test="mixed")
+    g = task.space.from_action(np.reshape(actions, (2, 6)))
+    ctxs = [task.draw_context(np.random.default_rng(k)) for k in range(2)]
+    short = task.preset.with_changes(t_end=0.05)
+    task.preset = short
+    both = task.evaluate(g, ctxs)
+    for i in range(2):
+        one = task.evaluate(g[i : i + 1], ctxs[i : i + 1])
+        assert one.cost[0] == both.cost[i]
+        np.testing.assert_array_equal(one.metrics["rmse_rad"][0], both.metrics["rmse_rad"][i])
+
+
+def test_digital_controller_converges_to_continuous():
+    good = np.array([4.64, 10.0, 0.0794] * 2)
+    m = SmoothStepMotion(Q0, 0.5, 0.3)
+    cont = simulate_exo(good, DEFAULT.params, DEFAULT.controller, m).mse[0]
+    dig = ExoPIDConfig(
+        derivative="filtered", omega_f=200.0, anti_windup="backcalc", control_period=1e-4
+    )
+    assert simulate_exo(good, DEFAULT.params, dig, m).mse[0] == pytest.approx(cont, rel=1e-2)
+
+
+def test_digital_controller_sampling_destabilises_paper_zn():
+    slow = ExoPIDConfig(control_period=1e-3)
+    res = simulate_exo(PAPER_ZN_GAINS, PAPER.params, slow, StepMotion(Q0, 0.5))
+    assert res.diverged[0]
+    with pytest.raises(ConfigError, match="multiple"):
+        simulate_exo(
+            PAPER_ZN_GAINS, PAPER.params, ExoPIDConfig(control_period=1.5e-4), StepMotion(Q0, 0.5)
+        )
+    with pytest.raises(ConfigError):
+        ExoPIDConfig(control_period=-1.0)

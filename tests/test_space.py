@@ -99,11 +99,16 @@ def test_reflect_examples() -> None:
 @settings(max_examples=100, deadline=None)
 def test_physical_repair_inside(sp: SearchSpace, data: st.DataObject) -> None:
     x = data.draw(arrays(float, (4, sp.dim), elements=st.floats(-1e5, 1e5)))
-    if any(sp.log):
-        x = np.where(np.array(sp.log), np.abs(x) + 1e-9, x)
     for mode in ("clip", "reflect"):
         r = sp.repair(x, mode)
         assert np.all(sp.contains(r, tol=1e-9)), (mode, x, r)
+
+
+def test_repair_of_nonpositive_log_values_goes_to_the_lower_bound() -> None:
+    sp = SearchSpace([0.1, -1.0], [10.0, 1.0], log=[True, False])
+    r = sp.repair([[-3.0, 2.0], [0.0, -1.5]], "reflect")
+    np.testing.assert_allclose(r, [[0.1, 0.0], [0.1, -0.5]])
+    np.testing.assert_allclose(sp.repair([[-3.0, 2.0]], "clip"), [[0.1, 1.0]])
 
 
 def test_sample_uses_generator_and_stays_inside() -> None:

@@ -101,6 +101,7 @@ def result_record(
         "cost": float(batch.cost[i]),
         "diverged": bool(batch.diverged[i]),
         "t_diverged_s": float(batch.metrics["t_diverged_s"][i]),
+        "t_diverged_s_reason": batch.reasons[i].get("t_diverged_s", ""),
         "metrics": metrics,
     }
 

@@ -41,7 +41,8 @@ CV_FILTERED = 1
 CV_OMEGA_F = 2
 CV_AW = 3
 CV_TT = 4
-CV_SIZE = 5
+CV_TS = 5
+CV_SIZE = 6
 
 AW_NONE = 0.0
 AW_CLAMP = 1.0
@@ -73,6 +74,10 @@ class ExoPIDConfig:
         Back-calculation time constant ``T_t``, s (default 0.01).
     integrator_init : {"gravity", "zero"}
         ``z(0) = G(q0)/K_t`` (start in equilibrium, default) or 0.
+    control_period : float
+        0 (default): continuous-time controller. ``> 0``: a digital controller sampled every
+        ``control_period`` s (a multiple of the simulation step) with the current command
+        held in between (zero-order hold); see :func:`pid_sample_row` for its discretisation.
     """
 
     sign: Literal["assistive", "literal"] = "assistive"
@@ -81,6 +86,7 @@ class ExoPIDConfig:
     anti_windup: Literal["none", "clamp", "backcalc"] = "none"
     tracking_time: float = 0.01
     integrator_init: Literal["gravity", "zero"] = "gravity"
+    control_period: float = 0.0
 
     def __post_init__(self) -> None:
         if self.sign not in ("assistive", "literal"):
@@ -95,6 +101,9 @@ class ExoPIDConfig:
             raise ConfigError(
                 f"integrator_init must be 'gravity' or 'zero', got {self.integrator_init!r}"
             )
+        ts = float(self.control_period)
+        if not math.isfinite(ts) or ts < 0.0:
+            raise ConfigError(f"control_period must be a finite number >= 0 s, got {ts}")
         for name in ("omega_f", "tracking_time"):
             v = float(getattr(self, name))
             if not math.isfinite(v) or v <= 0.0:
@@ -108,6 +117,7 @@ class ExoPIDConfig:
         cv[CV_OMEGA_F] = self.omega_f
         cv[CV_AW] = _AW_CODES[self.anti_windup]
         cv[CV_TT] = self.tracking_time
+        cv[CV_TS] = self.control_period
         return cv
 
 
@@ -226,3 +236,53 @@ def exo_pid_kernel(
                 bounds[b, 2 + j],
             )
     return out
+
+
+@kernel
+def pid_sample_row(
+    j: int,
+    t_meas: float,
+    e_prev: float,
+    z: float,
+    d_prev: float,
+    gains: np.ndarray,
+    cv: np.ndarray,
+    b: int,
+    lo: float,
+    hi: float,
+) -> tuple[float, float, float, float]:
+    """One sample of the digital controller (``control_period = ts > 0``), joint ``j`` of row ``b``.
+
+    ``e = sigma T`` is sampled; the derivative is the backward difference
+    ``(e - e_prev)/ts`` (``"exact"``: the best a sampled controller can do) or that difference
+    through the discrete first-order filter ``d = a d_prev + (1 - a) (e - e_prev)/ts``,
+    ``a = exp(-w_f ts)`` (``"filtered"``); ``i_u = Kp e + z + Kd d``, held until the next sample;
+    the integrator is forward Euler ``z += ts Ki e`` (frozen while saturated and pushing further
+    for ``"clamp"``; ``+ ts (i_cmd - i_u)/T_t`` for ``"backcalc"``).
+
+    Returns ``(i_cmd, e, z_next, d)``: the held command (A), the sampled error (the next
+    ``e_prev``), the next integrator state (A) and the derivative state.
+    """
+    ts = cv[b, CV_TS]
+    kp = gains[b, 3 * j]
+    ki = gains[b, 3 * j + 1]
+    kd = gains[b, 3 * j + 2]
+    e = cv[b, CV_SIGN] * t_meas
+    de = (e - e_prev) / ts
+    if cv[b, CV_FILTERED] > 0.5:
+        a = np.exp(-cv[b, CV_OMEGA_F] * ts)
+        de = a * d_prev + (1.0 - a) * de
+    iu = kp * e + z + kd * de
+    ic = iu
+    if ic > hi:
+        ic = hi
+    elif ic < lo:
+        ic = lo
+    zn = z + ts * ki * e
+    aw = cv[b, CV_AW]
+    if aw == AW_CLAMP:
+        if (iu > hi and e > 0.0) or (iu < lo and e < 0.0):
+            zn = z
+    elif aw == AW_BACKCALC:
+        zn = zn + ts * (ic - iu) / cv[b, CV_TT]
+    return ic, e, zn, de

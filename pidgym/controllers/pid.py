@@ -89,6 +89,9 @@ __all__ = [
     "discretize",
     "init_state",
     "pid_output_k",
+    "pid_joint_output_k",
+    "pid_joint_step_k",
+    "pid_joint_update_k",
     "pid_step_k",
     "pid_update_k",
     "ref2_gains",
@@ -508,6 +511,36 @@ def init_state(batch: int, n_joints: int, e0: np.ndarray | None = None) -> np.nd
 
 # ----------------------------------------------------------------------------- kernels
 @kernel
+def pid_joint_output_k(coef: np.ndarray, state: np.ndarray, i: int, j: int, e: float) -> float:
+    """Scalar output ``u = Cd x + Dd e`` of element ``(i, j)`` (state unchanged)."""
+    u = coef[i, j, 4] * state[i, j, 0] + coef[i, j, 5] * state[i, j, 1]
+    u += coef[i, j, 6] * e
+    return u
+
+
+@kernel
+def pid_joint_update_k(
+    coef: np.ndarray, state: np.ndarray, i: int, j: int, e: float, freeze: float
+) -> None:
+    """Advance element ``(i, j)`` of ``state`` one sample in place; ``freeze != 0`` holds I."""
+    ef = state[i, j, 0]
+    if freeze == 0:
+        state[i, j, 1] = state[i, j, 1] + coef[i, j, 1] * ef + coef[i, j, 3] * e
+    state[i, j, 0] = coef[i, j, 0] * ef + coef[i, j, 2] * e
+
+
+@kernel
+def pid_joint_step_k(
+    coef: np.ndarray, state: np.ndarray, i: int, j: int, e: float, freeze: float
+) -> float:
+    """Scalar form of :func:`pid_step_k` for element ``(i, j)``: return ``u[k]``, advance the
+    state in place. Allocation-free, for per-row simulation loops."""
+    u = pid_joint_output_k(coef, state, i, j, e)
+    pid_joint_update_k(coef, state, i, j, e, freeze)
+    return u
+
+
+@kernel
 def pid_output_k(coef: np.ndarray, state: np.ndarray, e: np.ndarray) -> np.ndarray:
     """Controller output ``u = Cd x + Dd e`` ``(batch, n)`` (does not change the state)."""
     nb = e.shape[0]
@@ -515,8 +548,7 @@ def pid_output_k(coef: np.ndarray, state: np.ndarray, e: np.ndarray) -> np.ndarr
     u = np.empty((nb, nj))
     for i in range(nb):
         for j in range(nj):
-            u[i, j] = coef[i, j, 4] * state[i, j, 0] + coef[i, j, 5] * state[i, j, 1]
-            u[i, j] += coef[i, j, 6] * e[i, j]
+            u[i, j] = pid_joint_output_k(coef, state, i, j, e[i, j])
     return u
 
 
@@ -527,10 +559,7 @@ def pid_update_k(coef: np.ndarray, state: np.ndarray, e: np.ndarray, freeze: np.
     nj = e.shape[1]
     for i in range(nb):
         for j in range(nj):
-            ef = state[i, j, 0]
-            if freeze[i, j] == 0:
-                state[i, j, 1] = state[i, j, 1] + coef[i, j, 1] * ef + coef[i, j, 3] * e[i, j]
-            state[i, j, 0] = coef[i, j, 0] * ef + coef[i, j, 2] * e[i, j]
+            pid_joint_update_k(coef, state, i, j, e[i, j], freeze[i, j])
 
 
 @kernel
@@ -555,8 +584,12 @@ def pid_step_k(
     (batch, n) float64
         Controller output (rad/s², the ``u`` of eq. 20 without the θ̈d feed-forward).
     """
-    u = pid_output_k(coef, state, e)
-    pid_update_k(coef, state, e, freeze)
+    nb = e.shape[0]
+    nj = e.shape[1]
+    u = np.empty((nb, nj))
+    for i in range(nb):
+        for j in range(nj):
+            u[i, j] = pid_joint_step_k(coef, state, i, j, e[i, j], freeze[i, j])
     return u
 
 

@@ -39,12 +39,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pidgym.errors import ConfigError
-from pidgym.optimizers.base import (
-    Optimizer,
-    OptimizerConfig,
-    _check_choice,
-    _check_float,
-)
+from pidgym.optimizers.base import Optimizer
+from pidgym.optimizers.config import OptimizerConfig, _check_choice, _check_float
 from pidgym.optimizers.registry import register_optimizer
 from pidgym.optimizers.space import repair_unit
 

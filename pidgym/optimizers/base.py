@@ -44,12 +44,7 @@ All random draws must come from ``self.rng``.
 
 from __future__ import annotations
 
-import dataclasses
-import io
-import json
 import os
-import tempfile
-import zipfile
 from abc import ABC, abstractmethod
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -58,100 +53,28 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from pidgym.errors import ConfigError, ShapeError
+from pidgym.errors import ShapeError
+from pidgym.optimizers.config import (  # noqa: F401  (re-exported for subclasses)
+    OptimizerConfig,
+    UnknownOptionError,
+    _check_choice,
+    _check_float,
+    _check_int,
+    make_config,
+)
 from pidgym.optimizers.feasibility import best_index
+from pidgym.optimizers.persistence import (  # noqa: F401  (re-exported)
+    STATE_FORMAT,
+    STATE_VERSION,
+    config_from_json,
+    config_to_json,
+    read_state_file,
+    seed_to_json,
+    write_state_file,
+)
 from pidgym.optimizers.space import SearchSpace
 
 ConstraintFn = Callable[[np.ndarray], Any]
-
-STATE_FORMAT = "pidgym-optimizer-state"
-STATE_VERSION = 1
-
-
-class UnknownOptionError(ConfigError, TypeError):
-    """An unknown configuration key (a ``ValueError`` *and* a ``TypeError``)."""
-
-
-# --------------------------------------------------------------------------- config
-def _check_int(name: str, value: Any, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | np.integer):
-        raise ConfigError(f"{name} must be an int, got {value!r} ({type(value).__name__})")
-    if value < minimum:
-        raise ConfigError(f"{name} must be >= {minimum}, got {value}")
-
-
-def _check_float(
-    name: str,
-    value: Any,
-    low: float = -np.inf,
-    high: float = np.inf,
-    *,
-    low_open: bool = False,
-    high_open: bool = False,
-) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
-        raise ConfigError(f"{name} must be a number, got {value!r} ({type(value).__name__})")
-    v = float(value)
-    ok = np.isfinite(v) or (v == high == np.inf and not high_open)
-    lo_ok = v > low if low_open else v >= low
-    hi_ok = v < high if high_open else v <= high
-    if not (ok and lo_ok and hi_ok):
-        lb = "(" if low_open else "["
-        hb = ")" if high_open else "]"
-        raise ConfigError(f"{name} must be a finite number in {lb}{low}, {high}{hb}, got {value!r}")
-
-
-def _check_choice(name: str, value: Any, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ConfigError(f"{name} must be one of {list(choices)}, got {value!r}")
-
-
-@dataclass(frozen=True)
-class OptimizerConfig:
-    """Settings every optimiser shares (subclasses add their own fields).
-
-    Attributes
-    ----------
-    max_resample : int
-        How many times an infeasible proposal (by the cheap ask-time constraint) is re-drawn
-        before it is asked anyway and ranked by Deb's rules. ``0`` (default) never re-draws.
-    tol_x : float
-        :meth:`Optimizer.stop` reports ``"tol_x"`` once the algorithm's spread (population
-        extent, or step size for BAS) falls below this, in unit coordinates.
-    """
-
-    max_resample: int = 0
-    tol_x: float = 1e-12
-
-    def __post_init__(self) -> None:
-        self.validate()
-
-    def validate(self) -> None:
-        """Raise :class:`ConfigError` for out-of-range values (subclasses extend it)."""
-        _check_int("max_resample", self.max_resample, 0)
-        _check_float("tol_x", self.tol_x, 0.0)
-
-    def to_dict(self) -> dict[str, Any]:
-        """Field name -> value (JSON-ready for the built-in configs)."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-
-
-def make_config(config_cls: type[OptimizerConfig], algorithm: str, **overrides: Any):
-    """Build ``config_cls(**overrides)``, rejecting unknown keys with a "did you mean"."""
-    import difflib
-
-    valid = [f.name for f in dataclasses.fields(config_cls)]
-    unknown = [k for k in overrides if k not in valid]
-    if unknown:
-        hints = []
-        for k in unknown:
-            close = difflib.get_close_matches(k, valid, n=1)
-            hints.append(f"{k!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
-        raise UnknownOptionError(
-            f"unknown config key(s) for optimizer {algorithm!r}: {', '.join(hints)}; "
-            f"valid keys are {valid}"
-        )
-    return config_cls(**overrides)
 
 
 # --------------------------------------------------------------------------- result
@@ -414,6 +337,12 @@ class Optimizer(ABC):
         """Reasons the algorithm should stop (empty list while it can continue)."""
         return list(self._stop())
 
+    def optimize(self, fitness: Callable[[np.ndarray], Any], budget: int, **kwargs: Any):
+        """Run :func:`pidgym.optimizers.minimize` with this optimiser (same keywords)."""
+        from pidgym.optimizers.minimize import minimize
+
+        return minimize(fitness, self.space, self, budget, **kwargs)
+
     @property
     def pending(self) -> bool:
         """Whether an ``ask()`` is waiting for its ``tell()``."""
@@ -459,7 +388,7 @@ class Optimizer(ABC):
             "version": STATE_VERSION,
             "optimizer": self.name,
             "class": f"{type(self).__module__}:{type(self).__qualname__}",
-            "config": _jsonable_config(self.config),
+            "config": config_to_json(self.config),
             "space": self.space.to_config(),
             "seed": seed,
             "rng": self.rng.bit_generator.state,
@@ -470,37 +399,15 @@ class Optimizer(ABC):
         return meta, arrays
 
     def save_state(self, path: str | os.PathLike[str]) -> Path:
-        """Write the whole state to ``path`` (a ``.npz`` file; see :mod:`pidgym.optimizers`).
+        """Write the whole state to ``path`` (format: :mod:`pidgym.optimizers.persistence`).
 
-        Format: an uncompressed NumPy ``.npz`` zip (read with ``allow_pickle=False``) holding
-        ``meta.json`` (UTF-8 JSON: format tag, version, registry name, class path, config,
-        search space, seed, the PCG64 bit-generator state, counters) and one ``.npy`` array
+        An uncompressed zip of ``meta.json`` (format tag, version, registry name, class path,
+        config, search space, seed, the PCG64 bit-generator state, counters) and one ``.npy``
         per state array (``state.<key>``, ``base.best_x``, ``base.best_f``, ``base.best_v``,
-        ``base.history``). Floats are stored as float64 arrays, so restoring is bit-exact. The
-        file is written to a temporary name and renamed, so it is never half-written.
+        ``base.history``); no pickle, bit-exact, written atomically.
         """
         meta, arrays = self.state_dict()
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_STORED) as zf:
-                    zf.writestr("meta.json", json.dumps(meta, indent=1, allow_nan=False))
-                    for key, arr in arrays.items():
-                        buf = io.BytesIO()
-                        np.lib.format.write_array(buf, np.asarray(arr), allow_pickle=False)
-                        zf.writestr(f"{key}.npy", buf.getvalue())
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            try:
-                os.unlink(tmp)
-            except FileNotFoundError:
-                pass
-            raise
-        return path
+        return write_state_file(path, meta, arrays)
 
     @classmethod
     def load_state(
@@ -519,7 +426,7 @@ class Optimizer(ABC):
         if not issubclass(klass, cls):
             raise TypeError(f"{path} holds a {klass.__name__}, not a {cls.__name__}")
         space = SearchSpace.from_config(meta["space"])
-        config = klass.config_cls(**_config_from_json(klass.config_cls, meta["config"]))
+        config = klass.config_cls(**config_from_json(klass.config_cls, meta["config"]))
         seed = meta["seed"]
         if isinstance(seed, dict):
             seed = np.random.SeedSequence(seed["entropy"], spawn_key=tuple(seed["spawn_key"]))
@@ -546,70 +453,11 @@ class Optimizer(ABC):
         self._pending = None
 
 
-def read_state_file(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Read ``(meta, arrays)`` from a state file written by :meth:`Optimizer.save_state`."""
-    path = Path(path)
-    try:
-        with zipfile.ZipFile(path, "r") as zf:
-            meta = json.loads(zf.read("meta.json").decode("utf-8"))
-            arrays = {}
-            for info in zf.infolist():
-                if info.filename.endswith(".npy"):
-                    with zf.open(info) as fh:
-                        arr = np.lib.format.read_array(io.BytesIO(fh.read()), allow_pickle=False)
-                    arrays[info.filename[:-4]] = arr
-    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError) as exc:
-        raise ConfigError(f"{path} is not a pidgym optimizer state file") from exc
-    if meta.get("format") != STATE_FORMAT:
-        raise ConfigError(f"{path} is not a pidgym optimizer state file (format tag missing)")
-    if meta.get("version") != STATE_VERSION:
-        raise ConfigError(
-            f"{path} has state format version {meta.get('version')}, this pidgym reads "
-            f"version {STATE_VERSION}"
-        )
-    return meta, arrays
-
-
 def load_optimizer(
     path: str | os.PathLike[str], constraint: ConstraintFn | None = None
 ) -> Optimizer:
     """Rebuild any optimiser saved by :meth:`Optimizer.save_state` (see there)."""
     return Optimizer.load_state(path, constraint=constraint)
-
-
-# --------------------------------------------------------------------------- helpers
-def seed_to_json(seed: Any) -> Any:
-    """JSON form of a seed: int, None, ``{"entropy", "spawn_key"}`` or a repr string."""
-    if isinstance(seed, np.random.SeedSequence):
-        return {"entropy": seed.entropy, "spawn_key": list(seed.spawn_key)}
-    if isinstance(seed, np.integer):
-        return int(seed)
-    if seed is None or isinstance(seed, int):
-        return seed
-    return repr(seed)
-
-
-def _jsonable_config(config: OptimizerConfig) -> dict[str, Any]:
-    out = {}
-    for k, v in config.to_dict().items():
-        if isinstance(v, tuple):
-            v = list(v)
-        if isinstance(v, float) and not np.isfinite(v):
-            v = {"float": repr(v)}
-        out[k] = v
-    return out
-
-
-def _config_from_json(config_cls: type[OptimizerConfig], d: dict[str, Any]) -> dict[str, Any]:
-    types = {f.name: f.type for f in dataclasses.fields(config_cls)}
-    out = {}
-    for k, v in d.items():
-        if isinstance(v, dict) and set(v) == {"float"}:
-            v = float(v["float"])
-        elif isinstance(v, list) and "tuple" in str(types.get(k, "")):
-            v = tuple(v)
-        out[k] = v
-    return out
 
 
 def _total_violation(raw: Any, n: int, what: str) -> np.ndarray:

@@ -28,13 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pidgym.errors import ConfigError
-from pidgym.optimizers.base import (
-    Optimizer,
-    OptimizerConfig,
-    _check_choice,
-    _check_float,
-    _check_int,
-)
+from pidgym.optimizers.base import Optimizer
+from pidgym.optimizers.config import OptimizerConfig, _check_choice, _check_float, _check_int
 from pidgym.optimizers.feasibility import best_index, better, better_or_equal, distinct_indices
 from pidgym.optimizers.registry import register_optimizer
 from pidgym.optimizers.space import repair_unit

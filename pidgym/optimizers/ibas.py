@@ -38,12 +38,7 @@ import numpy as np
 
 from pidgym.errors import ConfigError
 from pidgym.optimizers.bas import BeetleBase
-from pidgym.optimizers.base import (
-    OptimizerConfig,
-    _check_choice,
-    _check_float,
-    _check_int,
-)
+from pidgym.optimizers.config import OptimizerConfig, _check_choice, _check_float, _check_int
 from pidgym.optimizers.registry import register_optimizer
 
 

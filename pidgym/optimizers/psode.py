@@ -37,7 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from pidgym.errors import ConfigError
-from pidgym.optimizers.base import Optimizer, _check_choice, _check_float
+from pidgym.optimizers.base import Optimizer
+from pidgym.optimizers.config import _check_choice, _check_float
 from pidgym.optimizers.de import _N_INDICES, STRATEGIES, de_trials
 from pidgym.optimizers.feasibility import best_index, better
 from pidgym.optimizers.pso import PSOConfig, pso_move, social_targets

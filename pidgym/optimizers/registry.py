@@ -25,7 +25,8 @@ from typing import Any
 import numpy as np
 
 from pidgym.errors import ConfigError, UnknownNameError
-from pidgym.optimizers.base import ConstraintFn, Optimizer, make_config
+from pidgym.optimizers.base import ConstraintFn, Optimizer
+from pidgym.optimizers.config import make_config
 from pidgym.optimizers.space import SearchSpace
 
 ENTRY_POINT_GROUP = "pidgym.optimizers"

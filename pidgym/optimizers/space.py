@@ -245,13 +245,15 @@ class SearchSpace:
 
         ``clip`` projects onto the nearest face; ``reflect`` mirrors the overshoot back in
         (folded repeatedly, so any finite point lands inside). Points already inside are
-        returned unchanged (bit for bit).
+        returned unchanged (bit for bit). On a log dimension a value ``<= 0`` (no logarithm)
+        is mapped onto the lower bound in both modes, instead of a silent NaN.
         """
         arr = np.asarray(x, dtype=float)
         inside = (arr >= self.lower) & (arr <= self.upper)
         if bool(np.all(inside)):
             return arr.copy()
         u = self.to_unit(arr)
+        u = np.where(self._log_mask & ~(arr > 0.0), 0.0, u)
         if mode == "clip":
             v = np.clip(u, 0.0, 1.0)
         elif mode == "reflect":

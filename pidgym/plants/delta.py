@@ -319,71 +319,57 @@ def stack_params(
 # =========================================================================================
 # Kernels
 #
-# Every batched kernel loops over rows and calls row helpers that work on scalars and on a
-# few 3x3 scratch arrays allocated once per call, so the compiled code allocates almost
-# nothing per row. Every division is guarded (numba raises on a scalar division by zero):
-# degenerate rows become NaN instead.
+# The physics is written once, in scalar row helpers (``_*_row`` functions of plain floats
+# that return tuples; no arrays, no allocation): :func:`_elbow_row`, :func:`_fk_row`,
+# :func:`_leg_row`, :func:`_kinematics_row`, :func:`_dynamics_row`, :func:`_accel_row`.
+# Every batched kernel is a thin loop over rows calling them, and the closed-loop simulation
+# (:mod:`pidgym.sim.delta`) calls the same helpers for one row at a time. Compiled, the
+# helpers inline into straight-line code (≈0.15 µs per forward-dynamics evaluation). Every
+# division is guarded (numba raises on a scalar division by zero): degenerate rows become
+# NaN instead.
 # =========================================================================================
 
+_NAN = math.nan
+
 
 @kernel
-def _inv3_into(A, out):
-    """``out = A⁻¹`` for one 3x3 matrix (adjugate); all-NaN when ``det A == 0``."""
-    a = A[0, 0]
-    b = A[0, 1]
-    c = A[0, 2]
-    d = A[1, 0]
-    e = A[1, 1]
-    f = A[1, 2]
-    g = A[2, 0]
-    h = A[2, 1]
-    k = A[2, 2]
+def _inv3_row(a, b, c, d, e, f, g, h, k):
+    """Inverse of ``[[a, b, c], [d, e, f], [g, h, k]]`` (adjugate) as a row-major 9-tuple;
+    all-NaN when the determinant is 0 or not finite."""
     c00 = e * k - f * h
     c01 = f * g - d * k
     c02 = d * h - e * g
     det = a * c00 + b * c01 + c * c02
     if det == 0.0 or not math.isfinite(det):
-        for i in range(3):
-            for j in range(3):
-                out[i, j] = math.nan
-        return
+        return _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN
     r = 1.0 / det
-    out[0, 0] = c00 * r
-    out[1, 0] = c01 * r
-    out[2, 0] = c02 * r
-    out[0, 1] = (c * h - b * k) * r
-    out[1, 1] = (a * k - c * g) * r
-    out[2, 1] = (b * g - a * h) * r
-    out[0, 2] = (b * f - c * e) * r
-    out[1, 2] = (c * d - a * f) * r
-    out[2, 2] = (a * e - b * d) * r
+    return (
+        c00 * r,
+        (c * h - b * k) * r,
+        (b * f - c * e) * r,
+        c01 * r,
+        (a * k - c * g) * r,
+        (c * d - a * f) * r,
+        c02 * r,
+        (b * g - a * h) * r,
+        (a * e - b * d) * r,
+    )
 
 
 @kernel
-def _solve3_into(A, u, v, w, out):
-    """``out = A⁻¹ (u, v, w)`` for one 3x3 matrix (Cramer); all-NaN when ``det A == 0``."""
-    a = A[0, 0]
-    b = A[0, 1]
-    c = A[0, 2]
-    d = A[1, 0]
-    e = A[1, 1]
-    f = A[1, 2]
-    g = A[2, 0]
-    h = A[2, 1]
-    k = A[2, 2]
+def _solve3_row(a, b, c, d, e, f, g, h, k, u, v, w):
+    """``[[a, b, c], [d, e, f], [g, h, k]]⁻¹ (u, v, w)`` (Cramer); NaN when singular."""
     c00 = e * k - f * h
     c01 = f * g - d * k
     c02 = d * h - e * g
     det = a * c00 + b * c01 + c * c02
     if det == 0.0 or not math.isfinite(det):
-        out[0] = math.nan
-        out[1] = math.nan
-        out[2] = math.nan
-        return
+        return _NAN, _NAN, _NAN
     r = 1.0 / det
-    out[0] = (u * c00 + v * (c * h - b * k) + w * (b * f - c * e)) * r
-    out[1] = (u * c01 + v * (a * k - c * g) + w * (c * d - a * f)) * r
-    out[2] = (u * c02 + v * (b * g - a * h) + w * (a * e - b * d)) * r
+    x0 = (u * c00 + v * (c * h - b * k) + w * (b * f - c * e)) * r
+    x1 = (u * c01 + v * (a * k - c * g) + w * (c * d - a * f)) * r
+    x2 = (u * c02 + v * (b * g - a * h) + w * (a * e - b * d)) * r
+    return x0, x1, x2
 
 
 @kernel
@@ -391,7 +377,20 @@ def inv3_k(A):
     """Inverse of each 3x3 matrix, ``A (B,3,3) -> (B,3,3)``; NaN for singular matrices."""
     out = np.empty_like(A)
     for b in range(A.shape[0]):
-        _inv3_into(A[b], out[b])
+        r = _inv3_row(
+            A[b, 0, 0],
+            A[b, 0, 1],
+            A[b, 0, 2],
+            A[b, 1, 0],
+            A[b, 1, 1],
+            A[b, 1, 2],
+            A[b, 2, 0],
+            A[b, 2, 1],
+            A[b, 2, 2],
+        )
+        for i in range(3):
+            for j in range(3):
+                out[b, i, j] = r[3 * i + j]
     return out
 
 
@@ -400,7 +399,23 @@ def solve3_k(A, rhs):
     """Solve ``A x = rhs`` per row, ``A (B,3,3)``, ``rhs (B,3) -> x (B,3)``; NaN if singular."""
     out = np.empty_like(rhs)
     for b in range(A.shape[0]):
-        _solve3_into(A[b], rhs[b, 0], rhs[b, 1], rhs[b, 2], out[b])
+        x0, x1, x2 = _solve3_row(
+            A[b, 0, 0],
+            A[b, 0, 1],
+            A[b, 0, 2],
+            A[b, 1, 0],
+            A[b, 1, 1],
+            A[b, 1, 2],
+            A[b, 2, 0],
+            A[b, 2, 1],
+            A[b, 2, 2],
+            rhs[b, 0],
+            rhs[b, 1],
+            rhs[b, 2],
+        )
+        out[b, 0] = x0
+        out[b, 1] = x1
+        out[b, 2] = x2
     return out
 
 
@@ -424,34 +439,36 @@ def _mass_coefficients(pv, b):
 
 
 @kernel
-def _ik_row(P, pv, b, theta):
-    """``theta[b] = IK(P[b])``; NaN row when unreachable, non-finite or ``z >= 0``."""
-    X = P[b, 0]
-    Y = P[b, 1]
-    Z = P[b, 2]
-    if not (math.isfinite(X) and math.isfinite(Y) and math.isfinite(Z) and Z < 0.0):
-        theta[b, 0] = math.nan
-        theta[b, 1] = math.nan
-        theta[b, 2] = math.nan
-        return
+def _ik_leg_row(pv, b, i, X, Y, Z):
+    """Joint angle of leg ``i`` (rad) reaching ``(X, Y, Z)`` with ``Z < 0`` (eqs. 5-6 fixed,
+    elbow-out root); NaN outside the workspace (negative discriminant)."""
     d = pv[b, I_R] - pv[b, I_RP]
     L1 = pv[b, I_L1]
     L2 = pv[b, I_L2]
-    for i in range(3):
-        x = _COS[i] * X + _SIN[i] * Y  # chain coordinates, T_i^-1 P (eq. 1)
-        y = -_SIN[i] * X + _COS[i] * Y
-        A = (d - x) / Z
-        Bc = (x * x + y * y + Z * Z + L1 * L1 - L2 * L2 - d * d) / (2.0 * Z)
-        q = A * d + Bc
-        disc = (1.0 + A * A) * L1 * L1 - q * q
-        if not disc >= 0.0:
-            theta[b, 0] = math.nan
-            theta[b, 1] = math.nan
-            theta[b, 2] = math.nan
-            return
-        xj = ((d - A * Bc) + math.sqrt(disc)) / (1.0 + A * A)  # elbow-out root
-        zj = A * xj + Bc
-        theta[b, i] = math.atan2(-zj, xj - d)
+    x = _COS[i] * X + _SIN[i] * Y  # chain coordinates, T_i^-1 P (eq. 1)
+    y = -_SIN[i] * X + _COS[i] * Y
+    A = (d - x) / Z
+    Bc = (x * x + y * y + Z * Z + L1 * L1 - L2 * L2 - d * d) / (2.0 * Z)
+    q = A * d + Bc
+    disc = (1.0 + A * A) * L1 * L1 - q * q
+    if not disc >= 0.0:
+        return _NAN
+    xj = ((d - A * Bc) + math.sqrt(disc)) / (1.0 + A * A)  # elbow-out root
+    zj = A * xj + Bc
+    return math.atan2(-zj, xj - d)
+
+
+@kernel
+def _ik_row(pv, b, X, Y, Z):
+    """``(θ1, θ2, θ3) = IK(X, Y, Z)``; all NaN when unreachable, non-finite or ``Z >= 0``."""
+    if not (math.isfinite(X) and math.isfinite(Y) and math.isfinite(Z) and Z < 0.0):
+        return _NAN, _NAN, _NAN
+    t0 = _ik_leg_row(pv, b, 0, X, Y, Z)
+    t1 = _ik_leg_row(pv, b, 1, X, Y, Z)
+    t2 = _ik_leg_row(pv, b, 2, X, Y, Z)
+    if math.isnan(t0) or math.isnan(t1) or math.isnan(t2):
+        return _NAN, _NAN, _NAN
+    return t0, t1, t2
 
 
 @kernel
@@ -463,87 +480,72 @@ def ik_k(P, pv):
     """
     theta = np.empty(P.shape)
     for b in range(P.shape[0]):
-        _ik_row(P, pv, b, theta)
+        t0, t1, t2 = _ik_row(pv, b, P[b, 0], P[b, 1], P[b, 2])
+        theta[b, 0] = t0
+        theta[b, 1] = t1
+        theta[b, 2] = t2
     return theta
 
 
 @kernel
-def _new_work():
-    """Scratch for the row helpers: ``(W33 (7,3,3), W3 (2,3))``; see :func:`_kinematics_row`."""
-    return np.empty((7, 3, 3)), np.empty((2, 3))
-
-
-@kernel
-def _elbows_row(theta, pv, b, E, T):
-    """Row ``b``: ``E[i]`` = elbow J_i in the base frame (eqs. 7-8 with ``T_i``) and
-    ``T[i] = (sin θ_i, cos θ_i, ·)``."""
+def _elbow_row(pv, b, i, sn, cs):
+    """Elbow ``J_i`` of leg ``i`` in the base frame (eqs. 7-8 with ``T_i``), from
+    ``sn = sin θ_i``, ``cs = cos θ_i``."""
     d = pv[b, I_R] - pv[b, I_RP]
     L1 = pv[b, I_L1]
-    for i in range(3):
-        sn = math.sin(theta[b, i])
-        cs = math.cos(theta[b, i])
-        T[i, 0] = sn
-        T[i, 1] = cs
-        rad = d + L1 * cs
-        E[i, 0] = _COS[i] * rad
-        E[i, 1] = _SIN[i] * rad
-        E[i, 2] = -L1 * sn
+    rad = d + L1 * cs
+    return _COS[i] * rad, _SIN[i] * rad, -L1 * sn
 
 
 @kernel
-def _fk_row(theta, pv, b, E, T, P):
-    """``P[b] = FK(theta[b])`` (lower root), filling ``E``, ``T`` as :func:`_elbows_row`.
-
-    Returns False and writes a NaN row when ``theta[b]`` is non-finite or the legs cannot close.
-    """
-    if not (
-        math.isfinite(theta[b, 0]) and math.isfinite(theta[b, 1]) and math.isfinite(theta[b, 2])
-    ):
-        for i in range(3):
-            P[b, i] = math.nan
-            T[i, 0] = math.nan
-            T[i, 1] = math.nan
-            for k in range(3):
-                E[i, k] = math.nan
-        return False
-    _elbows_row(theta, pv, b, E, T)
-    L2 = pv[b, I_L2]
-    x1 = E[0, 0]
-    y1 = E[0, 1]
-    z1 = E[0, 2]
-    a11 = E[1, 0] - x1
-    a12 = E[1, 1] - y1
-    c1 = E[1, 2] - z1
-    a21 = E[2, 0] - x1
-    a22 = E[2, 1] - y1
-    c2 = E[2, 2] - z1
+def _fk_elbows_row(L2, x1, y1, z1, x2, y2, z2, x3, y3, z3):
+    """Platform centre ``(X, Y, Z)`` from the three elbows (eqs. 9-13, lower root); all NaN
+    when the spheres of radius ``L2`` do not intersect."""
+    a11 = x2 - x1
+    a12 = y2 - y1
+    c1 = z2 - z1
+    a21 = x3 - x1
+    a22 = y3 - y1
+    c2 = z3 - z1
     rho1 = x1 * x1 + y1 * y1 + z1 * z1
-    e1 = 0.5 * (E[1, 0] * E[1, 0] + E[1, 1] * E[1, 1] + E[1, 2] * E[1, 2] - rho1)
-    e2 = 0.5 * (E[2, 0] * E[2, 0] + E[2, 1] * E[2, 1] + E[2, 2] * E[2, 2] - rho1)
+    e1 = 0.5 * (x2 * x2 + y2 * y2 + z2 * z2 - rho1)
+    e2 = 0.5 * (x3 * x3 + y3 * y3 + z3 * z3 - rho1)
     det = a11 * a22 - a12 * a21  # the paper's denominator, with the opposite sign
-    disc = -1.0
-    K1 = H1 = K2 = H2 = qa = qb = 0.0
-    if det != 0.0:
-        K1 = (a12 * c2 - a22 * c1) / det  # x = K1 z + H1 (eq. 11)
-        H1 = (e1 * a22 - a12 * e2) / det
-        K2 = (a21 * c1 - a11 * c2) / det  # y = K2 z + H2
-        H2 = (a11 * e2 - a21 * e1) / det
-        qa = 1.0 + K1 * K1 + K2 * K2
-        qb = 2.0 * (K1 * (H1 - x1) + K2 * (H2 - y1) - z1)
-        hx = H1 - x1
-        hy = H2 - y1
-        qc = hx * hx + hy * hy + z1 * z1 - L2 * L2
-        disc = qb * qb - 4.0 * qa * qc
+    if not (det != 0.0 and math.isfinite(det)):
+        return _NAN, _NAN, _NAN
+    K1 = (a12 * c2 - a22 * c1) / det  # x = K1 z + H1 (eq. 11)
+    H1 = (e1 * a22 - a12 * e2) / det
+    K2 = (a21 * c1 - a11 * c2) / det  # y = K2 z + H2
+    H2 = (a11 * e2 - a21 * e1) / det
+    qa = 1.0 + K1 * K1 + K2 * K2
+    qb = 2.0 * (K1 * (H1 - x1) + K2 * (H2 - y1) - z1)
+    hx = H1 - x1
+    hy = H2 - y1
+    qc = hx * hx + hy * hy + z1 * z1 - L2 * L2
+    disc = qb * qb - 4.0 * qa * qc
     if not disc >= 0.0:
-        P[b, 0] = math.nan
-        P[b, 1] = math.nan
-        P[b, 2] = math.nan
-        return False
+        return _NAN, _NAN, _NAN
     z = (-qb - math.sqrt(disc)) / (2.0 * qa)  # lower root (notes §7; eq. 13 prints "+")
-    P[b, 0] = K1 * z + H1
-    P[b, 1] = K2 * z + H2
-    P[b, 2] = z
-    return True
+    return K1 * z + H1, K2 * z + H2, z
+
+
+@kernel
+def _trig_row(q0, q1, q2):
+    """``(sin θ1, cos θ1, sin θ2, cos θ2, sin θ3, cos θ3)``; all NaN for non-finite input."""
+    if not (math.isfinite(q0) and math.isfinite(q1) and math.isfinite(q2)):
+        return _NAN, _NAN, _NAN, _NAN, _NAN, _NAN
+    return math.sin(q0), math.cos(q0), math.sin(q1), math.cos(q1), math.sin(q2), math.cos(q2)
+
+
+@kernel
+def _fk_row(pv, b, q0, q1, q2):
+    """``(X, Y, Z) = FK(θ)`` (lower root); all NaN when ``θ`` is non-finite or the legs
+    cannot close."""
+    s0, c0, s1, c1, s2, c2 = _trig_row(q0, q1, q2)
+    x1, y1, z1 = _elbow_row(pv, b, 0, s0, c0)
+    x2, y2, z2 = _elbow_row(pv, b, 1, s1, c1)
+    x3, y3, z3 = _elbow_row(pv, b, 2, s2, c2)
+    return _fk_elbows_row(pv[b, I_L2], x1, y1, z1, x2, y2, z2, x3, y3, z3)
 
 
 @kernel
@@ -554,85 +556,90 @@ def fk_k(theta, pv):
     the elbows do not intersect.
     """
     P = np.empty(theta.shape)
-    W33, W3 = _new_work()
     for b in range(theta.shape[0]):
-        _fk_row(theta, pv, b, W33[0], W33[1], P)
+        x, y, z = _fk_row(pv, b, theta[b, 0], theta[b, 1], theta[b, 2])
+        P[b, 0] = x
+        P[b, 1] = y
+        P[b, 2] = z
     return P
 
 
 @kernel
-def _legs_row(P, pv, b, E, T, S, Bv, Bp):
-    """Leg vectors of eq. 15 for row ``b`` (``E``, ``T`` from :func:`_elbows_row`): rows
-    ``S[i] = s_i = X - J_i``, ``Bv[i] = b_i = T_i(L1 sin, 0, L1 cos)`` and
-    ``Bp[i] = db_i/dθ_i = T_i(L1 cos, 0, -L1 sin)`` (so ``ḃ_i = Bp[i] θ̇_i``)."""
+def _leg_row(pv, b, i, sn, cs, X, Y, Z, ex, ey, ez):
+    """Leg vectors of eq. 15 for leg ``i``: ``s_i = X - J_i``, ``b_i = T_i(L1 sin, 0, L1 cos)``
+    and ``db_i/dθ_i = T_i(L1 cos, 0, -L1 sin)`` (so ``ḃ_i = (db_i/dθ_i) θ̇_i``), as a 9-tuple
+    ``(s, b, db)``; ``(ex, ey, ez)`` is the elbow from :func:`_elbow_row`."""
     L1 = pv[b, I_L1]
-    for i in range(3):
-        sn = L1 * T[i, 0]
-        cs = L1 * T[i, 1]
-        S[i, 0] = P[b, 0] - E[i, 0]
-        S[i, 1] = P[b, 1] - E[i, 1]
-        S[i, 2] = P[b, 2] - E[i, 2]
-        Bv[i, 0] = _COS[i] * sn
-        Bv[i, 1] = _SIN[i] * sn
-        Bv[i, 2] = cs
-        Bp[i, 0] = _COS[i] * cs
-        Bp[i, 1] = _SIN[i] * cs
-        Bp[i, 2] = -sn
+    ls = L1 * sn
+    lc = L1 * cs
+    return (
+        X - ex, Y - ey, Z - ez,
+        _COS[i] * ls, _SIN[i] * ls, lc,
+        _COS[i] * lc, _SIN[i] * lc, -ls,
+    )  # fmt: skip
 
 
 @kernel
-def _jacobian_row(S, Bv, Sinv, J):
-    """``J = -S⁻¹ diag(s_iᵀ b_i)`` (eq. 15) into the 3x3 scratch ``J``; ``Sinv = S⁻¹``."""
-    _inv3_into(S, Sinv)
-    for j in range(3):
-        dj = S[j, 0] * Bv[j, 0] + S[j, 1] * Bv[j, 1] + S[j, 2] * Bv[j, 2]
-        for i in range(3):
-            J[i, j] = -Sinv[i, j] * dj
+def _kinematics_row(pv, b, q0, q1, q2, w0, w1, w2):
+    """Row kinematics as an 18-tuple ``(P (3), J (9, row-major), Ẋ (3), J̇θ̇ (3))``.
 
-
-@kernel
-def _kinematics_row(theta, theta_dot, pv, b, W33, W3, P):
-    """Row ``b`` kinematics: writes ``P[b]`` and the scratch ``W33 = [E, S, b_i, db_i/dθ_i, J,
-    S⁻¹, trig]`` (rows per leg) and ``W3 = [Ẋ, J̇θ̇]``.
-
+    ``J = -S⁻¹ diag(s_iᵀ b_i)`` (eq. 15, rows of ``S`` are the ``s_i``), ``Ẋ = J θ̇`` and
     ``J̇θ̇ = -S⁻¹ r`` with ``r_i = |ṡ_i|² + s_iᵀ ḃ_i θ̇_i``, ``ṡ_i = Ẋ + b_i θ̇_i``
-    (differentiate ``s_iᵀ ṡ_i = 0`` once more).
+    (differentiate ``s_iᵀ ṡ_i = 0`` once more). All NaN when FK fails.
     """
-    E = W33[0]
-    S = W33[1]
-    Bv = W33[2]
-    Bp = W33[3]
-    J = W33[4]
-    Sinv = W33[5]
-    Xd = W3[0]
-    jd = W3[1]
-    T = W33[6]
-    _fk_row(theta, pv, b, E, T, P)
-    _legs_row(P, pv, b, E, T, S, Bv, Bp)
-    _jacobian_row(S, Bv, Sinv, J)
-    w0 = theta_dot[b, 0]
-    w1 = theta_dot[b, 1]
-    w2 = theta_dot[b, 2]
-    for k in range(3):
-        Xd[k] = J[k, 0] * w0 + J[k, 1] * w1 + J[k, 2] * w2
-    r0 = 0.0
-    r1 = 0.0
-    r2 = 0.0
-    for i in range(3):
-        w = theta_dot[b, i]
-        sd0 = Xd[0] + Bv[i, 0] * w
-        sd1 = Xd[1] + Bv[i, 1] * w
-        sd2 = Xd[2] + Bv[i, 2] * w
-        sbp = S[i, 0] * Bp[i, 0] + S[i, 1] * Bp[i, 1] + S[i, 2] * Bp[i, 2]
-        ri = sd0 * sd0 + sd1 * sd1 + sd2 * sd2 + sbp * w * w
-        if i == 0:
-            r0 = ri
-        elif i == 1:
-            r1 = ri
-        else:
-            r2 = ri
-    for k in range(3):
-        jd[k] = -(Sinv[k, 0] * r0 + Sinv[k, 1] * r1 + Sinv[k, 2] * r2)
+    s0, c0, s1, c1, s2, c2 = _trig_row(q0, q1, q2)
+    return _kinematics_trig_row(pv, b, s0, c0, s1, c1, s2, c2, w0, w1, w2)
+
+
+@kernel
+def _kinematics_trig_row(pv, b, s0, c0, s1, c1, s2, c2, w0, w1, w2):
+    """:func:`_kinematics_row` from the sines/cosines of the joint angles."""
+    x1, y1, z1 = _elbow_row(pv, b, 0, s0, c0)
+    x2, y2, z2 = _elbow_row(pv, b, 1, s1, c1)
+    x3, y3, z3 = _elbow_row(pv, b, 2, s2, c2)
+    X, Y, Z = _fk_elbows_row(pv[b, I_L2], x1, y1, z1, x2, y2, z2, x3, y3, z3)
+    sa0, sa1, sa2, ba0, ba1, ba2, pa0, pa1, pa2 = _leg_row(pv, b, 0, s0, c0, X, Y, Z, x1, y1, z1)
+    sb0, sb1, sb2, bb0, bb1, bb2, pb0, pb1, pb2 = _leg_row(pv, b, 1, s1, c1, X, Y, Z, x2, y2, z2)
+    sc0, sc1, sc2, bc0, bc1, bc2, pc0, pc1, pc2 = _leg_row(pv, b, 2, s2, c2, X, Y, Z, x3, y3, z3)
+    i00, i01, i02, i10, i11, i12, i20, i21, i22 = _inv3_row(
+        sa0, sa1, sa2, sb0, sb1, sb2, sc0, sc1, sc2
+    )
+    da = sa0 * ba0 + sa1 * ba1 + sa2 * ba2
+    db = sb0 * bb0 + sb1 * bb1 + sb2 * bb2
+    dc = sc0 * bc0 + sc1 * bc1 + sc2 * bc2
+    J00 = -i00 * da
+    J01 = -i01 * db
+    J02 = -i02 * dc
+    J10 = -i10 * da
+    J11 = -i11 * db
+    J12 = -i12 * dc
+    J20 = -i20 * da
+    J21 = -i21 * db
+    J22 = -i22 * dc
+    xd0 = J00 * w0 + J01 * w1 + J02 * w2
+    xd1 = J10 * w0 + J11 * w1 + J12 * w2
+    xd2 = J20 * w0 + J21 * w1 + J22 * w2
+    u0 = xd0 + ba0 * w0
+    u1 = xd1 + ba1 * w0
+    u2 = xd2 + ba2 * w0
+    r0 = u0 * u0 + u1 * u1 + u2 * u2 + (sa0 * pa0 + sa1 * pa1 + sa2 * pa2) * w0 * w0
+    u0 = xd0 + bb0 * w1
+    u1 = xd1 + bb1 * w1
+    u2 = xd2 + bb2 * w1
+    r1 = u0 * u0 + u1 * u1 + u2 * u2 + (sb0 * pb0 + sb1 * pb1 + sb2 * pb2) * w1 * w1
+    u0 = xd0 + bc0 * w2
+    u1 = xd1 + bc1 * w2
+    u2 = xd2 + bc2 * w2
+    r2 = u0 * u0 + u1 * u1 + u2 * u2 + (sc0 * pc0 + sc1 * pc1 + sc2 * pc2) * w2 * w2
+    jd0 = -(i00 * r0 + i01 * r1 + i02 * r2)
+    jd1 = -(i10 * r0 + i11 * r1 + i12 * r2)
+    jd2 = -(i20 * r0 + i21 * r1 + i22 * r2)
+    return (
+        X, Y, Z,
+        J00, J01, J02, J10, J11, J12, J20, J21, J22,
+        xd0, xd1, xd2,
+        jd0, jd1, jd2,
+    )  # fmt: skip
 
 
 @kernel
@@ -647,15 +654,23 @@ def kinematics_k(theta, theta_dot, pv):
     J = np.empty((nb, 3, 3))
     Xd = np.empty((nb, 3))
     jdqd = np.empty((nb, 3))
-    W33, W3 = _new_work()
-    Jw = W33[4]
     for b in range(nb):
-        _kinematics_row(theta, theta_dot, pv, b, W33, W3, P)
+        r = _kinematics_row(
+            pv,
+            b,
+            theta[b, 0],
+            theta[b, 1],
+            theta[b, 2],
+            theta_dot[b, 0],
+            theta_dot[b, 1],
+            theta_dot[b, 2],
+        )
         for i in range(3):
-            Xd[b, i] = W3[0, i]
-            jdqd[b, i] = W3[1, i]
+            P[b, i] = r[i]
+            Xd[b, i] = r[12 + i]
+            jdqd[b, i] = r[15 + i]
             for j in range(3):
-                J[b, i, j] = Jw[i, j]
+                J[b, i, j] = r[3 + 3 * i + j]
     return P, J, Xd, jdqd
 
 
@@ -664,21 +679,28 @@ def jacobian_from_pose_k(theta, P, pv):
     """Jacobian ``J = dX/dtheta (B,3,3)`` at joint angles ``theta`` with known pose ``P``."""
     nb = theta.shape[0]
     J = np.empty((nb, 3, 3))
-    W33, _ = _new_work()
-    E = W33[0]
-    S = W33[1]
-    Bv = W33[2]
-    Bp = W33[3]
-    Jw = W33[4]
-    Sinv = W33[5]
-    T = W33[6]
+    S = np.empty((3, 3))
+    D = np.empty(3)
     for b in range(nb):
-        _elbows_row(theta, pv, b, E, T)
-        _legs_row(P, pv, b, E, T, S, Bv, Bp)
-        _jacobian_row(S, Bv, Sinv, Jw)
+        s0, c0, s1, c1, s2, c2 = _trig_row(theta[b, 0], theta[b, 1], theta[b, 2])
+        X = P[b, 0]
+        Y = P[b, 1]
+        Z = P[b, 2]
+        for i in range(3):
+            sn = s0 if i == 0 else (s1 if i == 1 else s2)
+            cs = c0 if i == 0 else (c1 if i == 1 else c2)
+            ex, ey, ez = _elbow_row(pv, b, i, sn, cs)
+            l = _leg_row(pv, b, i, sn, cs, X, Y, Z, ex, ey, ez)
+            S[i, 0] = l[0]
+            S[i, 1] = l[1]
+            S[i, 2] = l[2]
+            D[i] = l[0] * l[3] + l[1] * l[4] + l[2] * l[5]
+        r = _inv3_row(
+            S[0, 0], S[0, 1], S[0, 2], S[1, 0], S[1, 1], S[1, 2], S[2, 0], S[2, 1], S[2, 2]
+        )
         for i in range(3):
             for j in range(3):
-                J[b, i, j] = Jw[i, j]
+                J[b, i, j] = -r[3 * i + j] * D[j]
     return J
 
 
@@ -708,68 +730,116 @@ def ik_rates_k(P, X_dot, X_ddot, pv):
     theta = np.empty((nb, 3))
     qd = np.empty((nb, 3))
     qdd = np.empty((nb, 3))
-    W33, _ = _new_work()
-    E = W33[0]
-    S = W33[1]
-    Bv = W33[2]
-    Bp = W33[3]
-    T = W33[6]
     for b in range(nb):
-        _ik_row(P, pv, b, theta)
-        _elbows_row(theta, pv, b, E, T)
-        _legs_row(P, pv, b, E, T, S, Bv, Bp)
+        X = P[b, 0]
+        Y = P[b, 1]
+        Z = P[b, 2]
+        t0, t1, t2 = _ik_row(pv, b, X, Y, Z)
+        theta[b, 0] = t0
+        theta[b, 1] = t1
+        theta[b, 2] = t2
+        s0, c0, s1, c1, s2, c2 = _trig_row(t0, t1, t2)
         for i in range(3):
-            sb = S[i, 0] * Bv[i, 0] + S[i, 1] * Bv[i, 1] + S[i, 2] * Bv[i, 2]
+            sn = s0 if i == 0 else (s1 if i == 1 else s2)
+            cs = c0 if i == 0 else (c1 if i == 1 else c2)
+            ex, ey, ez = _elbow_row(pv, b, i, sn, cs)
+            l = _leg_row(pv, b, i, sn, cs, X, Y, Z, ex, ey, ez)
+            sb = l[0] * l[3] + l[1] * l[4] + l[2] * l[5]
             if not (sb != 0.0 and math.isfinite(sb)):
                 qd[b, i] = math.nan
                 qdd[b, i] = math.nan
                 continue
-            sx = S[i, 0] * X_dot[b, 0] + S[i, 1] * X_dot[b, 1] + S[i, 2] * X_dot[b, 2]
+            sx = l[0] * X_dot[b, 0] + l[1] * X_dot[b, 1] + l[2] * X_dot[b, 2]
             w = -sx / sb
-            sd0 = X_dot[b, 0] + Bv[i, 0] * w
-            sd1 = X_dot[b, 1] + Bv[i, 1] * w
-            sd2 = X_dot[b, 2] + Bv[i, 2] * w
-            sbp = S[i, 0] * Bp[i, 0] + S[i, 1] * Bp[i, 1] + S[i, 2] * Bp[i, 2]
-            sa = S[i, 0] * X_ddot[b, 0] + S[i, 1] * X_ddot[b, 1] + S[i, 2] * X_ddot[b, 2]
+            sd0 = X_dot[b, 0] + l[3] * w
+            sd1 = X_dot[b, 1] + l[4] * w
+            sd2 = X_dot[b, 2] + l[5] * w
+            sbp = l[0] * l[6] + l[1] * l[7] + l[2] * l[8]
+            sa = l[0] * X_ddot[b, 0] + l[1] * X_ddot[b, 1] + l[2] * X_ddot[b, 2]
             qd[b, i] = w
             qdd[b, i] = -(sa + sd0 * sd0 + sd1 * sd1 + sd2 * sd2 + sbp * w * w) / sb
     return theta, qd, qdd
 
 
 @kernel
-def _terms_row(theta, pv, b, J, jd, M, cqd, N):
-    """Row ``b`` from ``J`` (3x3) and ``jd = J̇θ̇`` (3,): ``M = I_bt + m_p JᵀJ`` (eq. 15),
-    ``cqd = m_p Jᵀ J̇θ̇`` (eq. 16), ``N = m_pg g Jᵀe_z - k_arm cos θ`` (eq. 17), into the
-    scratch ``M (3,3)``, ``cqd (3,)``, ``N (3,)``."""
+def _dynamics_row(pv, b, q0, q1, q2, w0, w1, w2):
+    """Row dynamics terms as a 12-tuple ``(M00, M01, M02, M11, M12, M22, Cθ̇ (3), N (3))``
+    (``M`` is symmetric): ``M = I_bt + m_p JᵀJ`` (eq. 15), ``Cθ̇ = m_p Jᵀ J̇θ̇`` (eq. 16),
+    ``N = m_pg g Jᵀe_z - k_arm cos θ`` (eq. 17). All NaN when FK fails."""
+    s0, c0, s1, c1, s2, c2 = _trig_row(q0, q1, q2)
+    k = _kinematics_trig_row(pv, b, s0, c0, s1, c1, s2, c2, w0, w1, w2)
+    J00 = k[3]
+    J01 = k[4]
+    J02 = k[5]
+    J10 = k[6]
+    J11 = k[7]
+    J12 = k[8]
+    J20 = k[9]
+    J21 = k[10]
+    J22 = k[11]
+    j0 = k[15]
+    j1 = k[16]
+    j2 = k[17]
     ibt, mp, mpg, karm = _mass_coefficients(pv, b)
     g = pv[b, I_G]
-    for i in range(3):
-        for j in range(3):
-            M[i, j] = mp * (J[0, i] * J[0, j] + J[1, i] * J[1, j] + J[2, i] * J[2, j])
-        M[i, i] += ibt
-        cqd[i] = mp * (J[0, i] * jd[0] + J[1, i] * jd[1] + J[2, i] * jd[2])
-        N[i] = mpg * g * J[2, i] - karm * math.cos(theta[b, i])
+    m00 = mp * (J00 * J00 + J10 * J10 + J20 * J20) + ibt
+    m01 = mp * (J00 * J01 + J10 * J11 + J20 * J21)
+    m02 = mp * (J00 * J02 + J10 * J12 + J20 * J22)
+    m11 = mp * (J01 * J01 + J11 * J11 + J21 * J21) + ibt
+    m12 = mp * (J01 * J02 + J11 * J12 + J21 * J22)
+    m22 = mp * (J02 * J02 + J12 * J12 + J22 * J22) + ibt
+    cq0 = mp * (J00 * j0 + J10 * j1 + J20 * j2)
+    cq1 = mp * (J01 * j0 + J11 * j1 + J21 * j2)
+    cq2 = mp * (J02 * j0 + J12 * j1 + J22 * j2)
+    n0 = mpg * g * J20 - karm * c0
+    n1 = mpg * g * J21 - karm * c1
+    n2 = mpg * g * J22 - karm * c2
+    return m00, m01, m02, m11, m12, m22, cq0, cq1, cq2, n0, n1, n2
+
+
+@kernel
+def _accel_row(pv, b, q0, q1, q2, w0, w1, w2, f0, f1, f2):
+    """Row forward dynamics ``θ̈ = M⁻¹(f - Cθ̇ - N)`` (rad/s², 3-tuple) for the net joint torque
+    ``f`` (N·m, already saturated/disturbed by the caller); NaN when FK fails or ``M`` is
+    singular."""
+    m00, m01, m02, m11, m12, m22, c0, c1, c2, n0, n1, n2 = _dynamics_row(
+        pv, b, q0, q1, q2, w0, w1, w2
+    )
+    return _solve3_row(
+        m00, m01, m02, m01, m11, m12, m02, m12, m22, f0 - c0 - n0, f1 - c1 - n1, f2 - c2 - n2
+    )
 
 
 @kernel
 def dynamics_terms_k(theta, theta_dot, pv):
     """``(M (B,3,3), C(θ,θ̇)θ̇ (B,3), N (B,3))`` sharing one FK and Jacobian (for CTC)."""
     nb = theta.shape[0]
-    P = np.empty((nb, 3))
     M = np.empty((nb, 3, 3))
     cqd = np.empty((nb, 3))
     N = np.empty((nb, 3))
-    W33, W3 = _new_work()
-    Mw = np.empty((3, 3))
-    V = np.empty((2, 3))
     for b in range(nb):
-        _kinematics_row(theta, theta_dot, pv, b, W33, W3, P)
-        _terms_row(theta, pv, b, W33[4], W3[1], Mw, V[0], V[1])
+        r = _dynamics_row(
+            pv,
+            b,
+            theta[b, 0],
+            theta[b, 1],
+            theta[b, 2],
+            theta_dot[b, 0],
+            theta_dot[b, 1],
+            theta_dot[b, 2],
+        )
+        M[b, 0, 0] = r[0]
+        M[b, 0, 1] = r[1]
+        M[b, 0, 2] = r[2]
+        M[b, 1, 0] = r[1]
+        M[b, 1, 1] = r[3]
+        M[b, 1, 2] = r[4]
+        M[b, 2, 0] = r[2]
+        M[b, 2, 1] = r[4]
+        M[b, 2, 2] = r[5]
         for i in range(3):
-            cqd[b, i] = V[0, i]
-            N[b, i] = V[1, i]
-            for j in range(3):
-                M[b, i, j] = Mw[i, j]
+            cqd[b, i] = r[6 + i]
+            N[b, i] = r[9 + i]
     return M, cqd, N
 
 
@@ -795,13 +865,19 @@ def gravity_k(theta, pv):
 
 
 @kernel
+def _clip_row(tau, lim):
+    """``tau`` clipped to ``±lim`` (N·m)."""
+    return min(max(tau, -lim), lim)
+
+
+@kernel
 def clip_torque_k(tau, pv):
     """``tau (B,3)`` clipped to ``±torque_limit`` of each row (no-op when the limit is inf)."""
     out = np.empty(tau.shape)
     for b in range(tau.shape[0]):
         lim = pv[b, I_TAU]
         for j in range(3):
-            out[b, j] = min(max(tau[b, j], -lim), lim)
+            out[b, j] = _clip_row(tau[b, j], lim)
     return out
 
 
@@ -811,22 +887,19 @@ def forward_dynamics_ext_k(theta, theta_dot, tau, tau_ext, pv):
     the torque limit, external torque ``tau_ext`` (a disturbance) added as is. NaN rows where
     FK fails."""
     nb = theta.shape[0]
-    P = np.empty((nb, 3))
     acc = np.empty((nb, 3))
-    W33, W3 = _new_work()
-    Mw = np.empty((3, 3))
-    V = np.empty((3, 3))
     for b in range(nb):
-        _kinematics_row(theta, theta_dot, pv, b, W33, W3, P)
-        _terms_row(theta, pv, b, W33[4], W3[1], Mw, V[0], V[1])
         lim = pv[b, I_TAU]
-        r0 = min(max(tau[b, 0], -lim), lim) + tau_ext[b, 0] - V[0, 0] - V[1, 0]
-        r1 = min(max(tau[b, 1], -lim), lim) + tau_ext[b, 1] - V[0, 1] - V[1, 1]
-        r2 = min(max(tau[b, 2], -lim), lim) + tau_ext[b, 2] - V[0, 2] - V[1, 2]
-        _solve3_into(Mw, r0, r1, r2, V[2])
-        acc[b, 0] = V[2, 0]
-        acc[b, 1] = V[2, 1]
-        acc[b, 2] = V[2, 2]
+        a0, a1, a2 = _accel_row(
+            pv, b, theta[b, 0], theta[b, 1], theta[b, 2],
+            theta_dot[b, 0], theta_dot[b, 1], theta_dot[b, 2],
+            _clip_row(tau[b, 0], lim) + tau_ext[b, 0],
+            _clip_row(tau[b, 1], lim) + tau_ext[b, 1],
+            _clip_row(tau[b, 2], lim) + tau_ext[b, 2],
+        )  # fmt: skip
+        acc[b, 0] = a0
+        acc[b, 1] = a1
+        acc[b, 2] = a2
     return acc
 
 

@@ -256,19 +256,26 @@ class ExoParams:
 # allocation, so the simulation loop stays fast); the batched ``*_kernel`` functions loop over
 # the rows of ``(batch, n)`` arrays and are what the public wrappers and the tests call.
 @kernel
-def _kin_row(
-    q1: float, q2: float, w1: float, w2: float, pv: np.ndarray, b: int
-) -> tuple[float, float, float, float, float, float, float, float, float, float]:
-    """Wrist position ``p(q)``, ``J = dp/dq`` and ``dJ/dt`` along ``(w1, w2)`` from one set of trig.
+def _trig_row(q1: float, q2: float) -> tuple[float, float, float, float, float, float]:
+    """``(sin q1, cos q1, sin q2, cos q2, sin(q1+q2), cos(q1+q2))`` from four trig calls."""
+    s1 = np.sin(q1)
+    c1 = np.cos(q1)
+    s2 = np.sin(q2)
+    c2 = np.cos(q2)
+    return s1, c1, s2, c2, s1 * c2 + c1 * s2, c1 * c2 - s1 * s2
 
-    Returns ``(p1, p2, J11, J12, J21, J22, Jd11, Jd12, Jd21, Jd22)``.
+
+@kernel
+def _kin_row(
+    s1: float, c1: float, s12: float, c12: float, w1: float, w2: float, pv: np.ndarray, b: int
+) -> tuple[float, float, float, float, float, float, float, float, float, float]:
+    """Wrist position ``p(q)``, ``J = dp/dq`` and ``dJ/dt`` along ``(w1, w2)``.
+
+    Takes the trig of ``q1`` and ``q1 + q2``; returns
+    ``(p1, p2, J11, J12, J21, J22, Jd11, Jd12, Jd21, Jd22)``.
     """
     l1 = pv[b, PV_L1]
     l2 = pv[b, PV_L2]
-    s1 = np.sin(q1)
-    c1 = np.cos(q1)
-    s12 = np.sin(q1 + q2)
-    c12 = np.cos(q1 + q2)
     w12 = w1 + w2
     return (
         l1 * s1 + l2 * s12,
@@ -290,16 +297,25 @@ def _interaction_row(
     qh2: float,
     wh1: float,
     wh2: float,
-    qm1: float,
-    qm2: float,
+    ms1: float,
+    mc1: float,
+    ms12: float,
+    mc12: float,
     wm1: float,
     wm2: float,
     pv: np.ndarray,
     b: int,
 ) -> tuple[float, float, float, float]:
+    """Row form of :func:`interaction_kernel`; the robot posture enters through its trig
+    ``sin q1, cos q1, sin(q1+q2), cos(q1+q2)`` (shared with the dynamics in the simulation)."""
     kf = pv[b, PV_KF]
-    ph1, ph2, h11, h12, h21, h22, hd11, hd12, hd21, hd22 = _kin_row(qh1, qh2, wh1, wh2, pv, b)
-    pm1, pm2, r11, r12, r21, r22, rd11, rd12, rd21, rd22 = _kin_row(qm1, qm2, wm1, wm2, pv, b)
+    hs1, hc1, _, _, hs12, hc12 = _trig_row(qh1, qh2)
+    ph1, ph2, h11, h12, h21, h22, hd11, hd12, hd21, hd22 = _kin_row(
+        hs1, hc1, hs12, hc12, wh1, wh2, pv, b
+    )
+    pm1, pm2, r11, r12, r21, r22, rd11, rd12, rd21, rd22 = _kin_row(
+        ms1, mc1, ms12, mc12, wm1, wm2, pv, b
+    )
     f1 = kf * (ph1 - pm1)
     f2 = kf * (ph2 - pm2)
     # rate of the spring force: Cartesian velocity of the human's minus the robot's wrist
@@ -318,14 +334,13 @@ def _interaction_row(
 
 
 @kernel
-def _mass_row(q2: float, pv: np.ndarray, b: int) -> tuple[float, float, float]:
+def _mass_row(c2: float, pv: np.ndarray, b: int) -> tuple[float, float, float]:
     m1 = pv[b, PV_M1]
     m2 = pv[b, PV_M2]
     l1 = pv[b, PV_L1]
     lg1 = pv[b, PV_LG1]
     lg2 = pv[b, PV_LG2]
     i2 = pv[b, PV_I2]
-    c2 = np.cos(q2)
     m11 = m1 * lg1 * lg1 + m2 * (l1 * l1 + lg2 * lg2) + 2.0 * m2 * lg2 * l1 * c2 + pv[b, PV_I1] + i2
     m12 = m2 * lg2 * lg2 + m2 * lg2 * l1 * c2 + i2
     m22 = m2 * lg2 * lg2 + i2
@@ -333,27 +348,36 @@ def _mass_row(q2: float, pv: np.ndarray, b: int) -> tuple[float, float, float]:
 
 
 @kernel
-def _coriolis_row(q2: float, w1: float, w2: float, pv: np.ndarray, b: int) -> tuple[float, float]:
-    h = pv[b, PV_M2] * pv[b, PV_L1] * pv[b, PV_LG2] * np.sin(q2)
+def _coriolis_row(s2: float, w1: float, w2: float, pv: np.ndarray, b: int) -> tuple[float, float]:
+    h = pv[b, PV_M2] * pv[b, PV_L1] * pv[b, PV_LG2] * s2
     return -h * (w2 * w2 + 2.0 * w1 * w2), h * w1 * w1
 
 
 @kernel
-def _gravity_row(q1: float, q2: float, pv: np.ndarray, b: int) -> tuple[float, float]:
+def _gravity_row(s1: float, s12: float, pv: np.ndarray, b: int) -> tuple[float, float]:
     g = pv[b, PV_G]
-    s1 = np.sin(q1)
-    g2 = pv[b, PV_M2] * g * pv[b, PV_LG2] * np.sin(q1 + q2)
+    g2 = pv[b, PV_M2] * g * pv[b, PV_LG2] * s12
     g1 = g2 + pv[b, PV_M1] * g * pv[b, PV_LG1] * s1 + pv[b, PV_M2] * g * pv[b, PV_L1] * s1
     return g1, g2
 
 
 @kernel
 def _accel_row(
-    q1: float, q2: float, w1: float, w2: float, tau1: float, tau2: float, pv: np.ndarray, b: int
+    s1: float,
+    s2: float,
+    c2: float,
+    s12: float,
+    w1: float,
+    w2: float,
+    tau1: float,
+    tau2: float,
+    pv: np.ndarray,
+    b: int,
 ) -> tuple[float, float]:
-    m11, m12, m22 = _mass_row(q2, pv, b)
-    c1, c2 = _coriolis_row(q2, w1, w2, pv, b)
-    g1, g2 = _gravity_row(q1, q2, pv, b)
+    """Row form of :func:`arm_acceleration_kernel`, from the trig of ``q1, q2, q1 + q2``."""
+    m11, m12, m22 = _mass_row(c2, pv, b)
+    c1, c2 = _coriolis_row(s2, w1, w2, pv, b)
+    g1, g2 = _gravity_row(s1, s12, pv, b)
     jm = pv[b, PV_JM]
     bm = pv[b, PV_BM]
     a11 = m11 + jm
@@ -407,7 +431,8 @@ def forward_kinematics_kernel(q: np.ndarray, pv: np.ndarray) -> np.ndarray:
     n = q.shape[0]
     out = np.empty((n, 2))
     for b in range(n):
-        r = _kin_row(q[b, 0], q[b, 1], 0.0, 0.0, pv, b)
+        s1, c1, _, _, s12, c12 = _trig_row(q[b, 0], q[b, 1])
+        r = _kin_row(s1, c1, s12, c12, 0.0, 0.0, pv, b)
         out[b, 0] = r[0]
         out[b, 1] = r[1]
     return out
@@ -422,7 +447,8 @@ def jacobian_kernel(q: np.ndarray, qd: np.ndarray, pv: np.ndarray) -> np.ndarray
     n = q.shape[0]
     out = np.empty((n, 8))
     for b in range(n):
-        r = _kin_row(q[b, 0], q[b, 1], qd[b, 0], qd[b, 1], pv, b)
+        s1, c1, _, _, s12, c12 = _trig_row(q[b, 0], q[b, 1])
+        r = _kin_row(s1, c1, s12, c12, qd[b, 0], qd[b, 1], pv, b)
         for k in range(8):
             out[b, k] = r[2 + k]
     return out
@@ -443,13 +469,16 @@ def interaction_kernel(
     n = qh.shape[0]
     out = np.empty((n, 4))
     for b in range(n):
+        ms1, mc1, _, _, ms12, mc12 = _trig_row(qm[b, 0], qm[b, 1])
         r = _interaction_row(
             qh[b, 0],
             qh[b, 1],
             qdh[b, 0],
             qdh[b, 1],
-            qm[b, 0],
-            qm[b, 1],
+            ms1,
+            mc1,
+            ms12,
+            mc12,
             qdm[b, 0],
             qdm[b, 1],
             pv,
@@ -466,7 +495,7 @@ def mass_matrix_kernel(q: np.ndarray, pv: np.ndarray) -> np.ndarray:
     n = q.shape[0]
     out = np.empty((n, 3))
     for b in range(n):
-        out[b, 0], out[b, 1], out[b, 2] = _mass_row(q[b, 1], pv, b)
+        out[b, 0], out[b, 1], out[b, 2] = _mass_row(np.cos(q[b, 1]), pv, b)
     return out
 
 
@@ -476,7 +505,7 @@ def coriolis_kernel(q: np.ndarray, qd: np.ndarray, pv: np.ndarray) -> np.ndarray
     n = q.shape[0]
     out = np.empty((n, 2))
     for b in range(n):
-        out[b, 0], out[b, 1] = _coriolis_row(q[b, 1], qd[b, 0], qd[b, 1], pv, b)
+        out[b, 0], out[b, 1] = _coriolis_row(np.sin(q[b, 1]), qd[b, 0], qd[b, 1], pv, b)
     return out
 
 
@@ -486,7 +515,8 @@ def gravity_kernel(q: np.ndarray, pv: np.ndarray) -> np.ndarray:
     n = q.shape[0]
     out = np.empty((n, 2))
     for b in range(n):
-        out[b, 0], out[b, 1] = _gravity_row(q[b, 0], q[b, 1], pv, b)
+        s1, _, _, _, s12, _ = _trig_row(q[b, 0], q[b, 1])
+        out[b, 0], out[b, 1] = _gravity_row(s1, s12, pv, b)
     return out
 
 
@@ -502,8 +532,9 @@ def arm_acceleration_kernel(
     n = q.shape[0]
     out = np.empty((n, 2))
     for b in range(n):
+        s1, _, s2, c2, s12, _ = _trig_row(q[b, 0], q[b, 1])
         out[b, 0], out[b, 1] = _accel_row(
-            q[b, 0], q[b, 1], qd[b, 0], qd[b, 1], tau[b, 0], tau[b, 1], pv, b
+            s1, s2, c2, s12, qd[b, 0], qd[b, 1], tau[b, 0], tau[b, 1], pv, b
         )
     return out
 

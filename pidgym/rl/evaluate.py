@@ -82,7 +82,10 @@ class ScenarioSet:
 
     @classmethod
     def fixed(
-        cls, task: Task, noise_seeds: Sequence[int], context: Any | None = None,
+        cls,
+        task: Task,
+        noise_seeds: Sequence[int],
+        context: Any | None = None,
         label: str = "fixed",
     ) -> ScenarioSet:
         """One context (default: ``task.default_context()``) under each noise seed."""
@@ -91,7 +94,11 @@ class ScenarioSet:
 
     @classmethod
     def _build(
-        cls, task: Task, contexts: list[Any], noise: list[int], label: str,
+        cls,
+        task: Task,
+        contexts: list[Any],
+        noise: list[int],
+        label: str,
         seeds: tuple[int, ...] | None,
     ) -> ScenarioSet:
         if not contexts:
@@ -103,8 +110,11 @@ class ScenarioSet:
         """The episodes at ``index``."""
         idx = list(index)
         return ScenarioSet(
-            tuple(self.contexts[i] for i in idx), self.noise_seeds[idx], self.observations[idx],
-            self.label, None if self.seeds is None else tuple(self.seeds[i] for i in idx),
+            tuple(self.contexts[i] for i in idx),
+            self.noise_seeds[idx],
+            self.observations[idx],
+            self.label,
+            None if self.seeds is None else tuple(self.seeds[i] for i in idx),
         )
 
 
@@ -184,8 +194,10 @@ def evaluate_many(
         gains.append(np.asarray(p.gains(scenarios.observations), dtype=float))
     allg = np.concatenate(gains, axis=0)
     tiled = ScenarioSet(
-        scenarios.contexts * len(policies), np.tile(scenarios.noise_seeds, len(policies)),
-        np.tile(scenarios.observations, (len(policies), 1)), scenarios.label,
+        scenarios.contexts * len(policies),
+        np.tile(scenarios.noise_seeds, len(policies)),
+        np.tile(scenarios.observations, (len(policies), 1)),
+        scenarios.label,
     )
     batch = evaluate_gains(task, allg, tiled)
     out = []

@@ -80,7 +80,9 @@ class FixedGainsPolicy(_PredictorMixin):
     """
 
     def __init__(
-        self, gains: Sequence[float] | np.ndarray | Mapping[str, float], space: SearchSpace,
+        self,
+        gains: Sequence[float] | np.ndarray | Mapping[str, float],
+        space: SearchSpace,
         label: str = "fixed",
     ) -> None:
         if isinstance(gains, Mapping):

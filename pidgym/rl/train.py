@@ -280,7 +280,9 @@ def save_run(result: TrainResult) -> None:
             "best_cost_seen": result.venv.best_cost,
             "best_gains_seen": None
             if result.venv.best_gains is None
-            else dict(zip(result.venv.task.space.names, result.venv.best_gains.tolist(), strict=True)),
+            else dict(
+                zip(result.venv.task.space.names, result.venv.best_gains.tolist(), strict=True)
+            ),
             "provenance": provenance(),
         },
     )

@@ -24,44 +24,224 @@ and its state is parked on the reference so no NaN/overflow propagates in the ba
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from pidgym._jit import kernel
-from pidgym.controllers.pid import pid_step_k
-from pidgym.plants.delta import dynamics_terms_k, forward_dynamics_ext_k
+from pidgym._jit import is_compiled, kernel, parallel_kernel, prange
+from pidgym.controllers.pid import pid_joint_step_k
+from pidgym.plants.delta import I_TAU, _accel_row, _clip_row, _dynamics_row, _fk_row
 
 
 @kernel
-def _disturbance_k(t, amp, omega, t_on, t_off, shifted):
-    """Torque disturbance ``(B,3)`` N·m at time ``t`` (absolute or shifted sine in a window)."""
-    nb = amp.shape[0]
-    out = np.zeros((nb, 3))
+def _disturbance_sine(t, omega, t_on, t_off, shifted):
+    """Unit-amplitude disturbance ``sin(ω (t − t0))`` at time ``t`` (s) inside the window
+    ``[t_on, t_off]``, 0 outside; ``t0 = t_on`` when ``shifted`` else 0."""
     if t >= t_on and t <= t_off:
         t0 = t_on if shifted else 0.0
-        for j in range(3):
-            out[:, j] = amp[:, j] * np.sin(omega[j] * (t - t0))
+        return math.sin(omega * (t - t0))
+    return 0.0
+
+
+@kernel
+def disturbance_table_k(nt, ts, substeps, omega, t_on, t_off, shifted):
+    """Unit disturbance sines ``(n_steps, 3, 3)`` at the RK4 stage times of every sub-step.
+
+    Row ``m = k·substeps + s`` is the sub-step ``s`` of control period ``k`` starting at
+    ``t = k·ts + s·h`` (``h = ts/substeps``); axis 1 holds the stage times ``t``, ``t + h/2``,
+    ``t + h``; axis 2 the joints (frequencies ``omega (3,)`` rad/s). The sines are shared by
+    every row of a batch, so they are evaluated once per call; a row multiplies them by its
+    amplitudes (N·m).
+    """
+    n_steps = max(nt - 1, 0) * substeps
+    out = np.empty((n_steps, 3, 3))
+    h = ts / substeps
+    for k in range(nt - 1):
+        t = k * ts
+        for s in range(substeps):
+            tt = t + s * h
+            m = k * substeps + s
+            for j in range(3):
+                out[m, 0, j] = _disturbance_sine(tt, omega[j], t_on, t_off, shifted)
+                out[m, 1, j] = _disturbance_sine(tt + 0.5 * h, omega[j], t_on, t_off, shifted)
+                out[m, 2, j] = _disturbance_sine(tt + h, omega[j], t_on, t_off, shifted)
     return out
 
 
 @kernel
-def _rk4_k(theta, theta_dot, tau, t, h, pv, amp, omega, t_on, t_off, shifted):
-    """One RK4 step of the rigid-body dynamics with the motor torque ``tau`` held."""
-    d1 = _disturbance_k(t, amp, omega, t_on, t_off, shifted)
-    a1 = forward_dynamics_ext_k(theta, theta_dot, tau, d1, pv)
-    dm = _disturbance_k(t + 0.5 * h, amp, omega, t_on, t_off, shifted)
-    q2 = theta + 0.5 * h * theta_dot
-    v2 = theta_dot + 0.5 * h * a1
-    a2 = forward_dynamics_ext_k(q2, v2, tau, dm, pv)
-    q3 = theta + 0.5 * h * v2
-    v3 = theta_dot + 0.5 * h * a2
-    a3 = forward_dynamics_ext_k(q3, v3, tau, dm, pv)
-    d4 = _disturbance_k(t + h, amp, omega, t_on, t_off, shifted)
-    q4 = theta + h * v3
-    v4 = theta_dot + h * a3
-    a4 = forward_dynamics_ext_k(q4, v4, tau, d4, pv)
-    theta_new = theta + (h / 6.0) * (theta_dot + 2.0 * v2 + 2.0 * v3 + v4)
-    theta_dot_new = theta_dot + (h / 6.0) * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-    return theta_new, theta_dot_new
+def _rk4_row(pv, q0, q1, q2, v0, v1, v2, f0, f1, f2, g0, g1, g2, h0, h1, h2, h):
+    """One RK4 step of the rigid-body dynamics of row 0 of ``pv (1, N_PARAMS)``: returns the
+    new ``(θ (3), θ̇ (3))``. The net joint torque (N·m) is ``f`` at the start of the step,
+    ``g`` at its midpoint and ``h`` at its end (saturated motor torque held, plus the
+    disturbance at the stage times). Allocation-free."""
+    a10, a11, a12 = _accel_row(pv, 0, q0, q1, q2, v0, v1, v2, f0, f1, f2)
+    x20 = v0 + 0.5 * h * a10
+    x21 = v1 + 0.5 * h * a11
+    x22 = v2 + 0.5 * h * a12
+    a20, a21, a22 = _accel_row(
+        pv,
+        0,
+        q0 + 0.5 * h * v0,
+        q1 + 0.5 * h * v1,
+        q2 + 0.5 * h * v2,
+        x20,
+        x21,
+        x22,
+        g0,
+        g1,
+        g2,
+    )
+    x30 = v0 + 0.5 * h * a20
+    x31 = v1 + 0.5 * h * a21
+    x32 = v2 + 0.5 * h * a22
+    a30, a31, a32 = _accel_row(
+        pv,
+        0,
+        q0 + 0.5 * h * x20,
+        q1 + 0.5 * h * x21,
+        q2 + 0.5 * h * x22,
+        x30,
+        x31,
+        x32,
+        g0,
+        g1,
+        g2,
+    )
+    x40 = v0 + h * a30
+    x41 = v1 + h * a31
+    x42 = v2 + h * a32
+    a40, a41, a42 = _accel_row(
+        pv, 0, q0 + h * x30, q1 + h * x31, q2 + h * x32, x40, x41, x42, h0, h1, h2
+    )
+    c = h / 6.0
+    return (
+        q0 + c * (v0 + 2.0 * x20 + 2.0 * x30 + x40),
+        q1 + c * (v1 + 2.0 * x21 + 2.0 * x31 + x41),
+        q2 + c * (v2 + 2.0 * x22 + 2.0 * x32 + x42),
+        v0 + c * (a10 + 2.0 * a20 + 2.0 * a30 + a40),
+        v1 + c * (a11 + 2.0 * a21 + 2.0 * a31 + a41),
+        v2 + c * (a12 + 2.0 * a22 + 2.0 * a32 + a42),
+    )
+
+
+@kernel
+def simulate_row_k(
+    b,
+    theta0,
+    theta_dot0,
+    ref_q,
+    ref_qd,
+    ref_qdd,
+    coef,
+    pv_plant,
+    pv_model,
+    noise,
+    ff,
+    amp,
+    dist,
+    ts,
+    substeps,
+    delay_steps,
+    threshold,
+    theta_log,
+    tau_log,
+    div_step,
+):
+    """Simulate row ``b`` of a batch over all ``T`` samples, writing ``theta_log[b]``,
+    ``tau_log[b]`` (pre-filled with NaN) and ``div_step[b]``.
+
+    Arguments are those of :func:`simulate_k` with the disturbance replaced by its sines
+    ``dist`` (:func:`disturbance_table_k`). The row's state is held in scalars and the
+    plant is evaluated by the scalar row helpers of :mod:`pidgym.plants.delta`, so the time
+    loop allocates nothing. A diverging row stops at the sample where it diverges (its
+    remaining log entries stay NaN).
+    """
+    nt = ref_q.shape[0]
+    pvp = pv_plant[b : b + 1]
+    pvm = pv_model[b : b + 1]
+    cf = coef[b : b + 1]
+    st = np.zeros((1, 3, 2))  # PID state [e_f, I] per joint
+    lim = pvp[0, I_TAU]
+    h = ts / substeps
+    a0 = amp[b, 0]
+    a1 = amp[b, 1]
+    a2 = amp[b, 2]
+    ffb = ff[b]
+    q0 = theta0[b, 0]
+    q1 = theta0[b, 1]
+    q2 = theta0[b, 2]
+    v0 = theta_dot0[b, 0]
+    v1 = theta_dot0[b, 1]
+    v2 = theta_dot0[b, 2]
+    fz0 = 0.0  # anti-windup flags of the previous sample
+    fz1 = 0.0
+    fz2 = 0.0
+    p0 = 0.0  # torque computed at the previous sample (delay_steps = 1)
+    p1 = 0.0
+    p2 = 0.0
+    for k in range(nt):
+        # divergence check at the sample
+        if not (
+            abs(ref_q[k, 0] - q0) <= threshold
+            and abs(ref_q[k, 1] - q1) <= threshold
+            and abs(ref_q[k, 2] - q2) <= threshold
+            and math.isfinite(v0)
+            and math.isfinite(v1)
+            and math.isfinite(v2)
+        ):
+            div_step[b] = k
+            return
+        # measurement, PID (eq. 22), CTC input (eq. 21) and computed torque (eq. 18)
+        m0 = q0 + noise[b, k, 0]
+        m1 = q1 + noise[b, k, 1]
+        m2 = q2 + noise[b, k, 2]
+        e0 = ref_q[k, 0] - m0
+        e1 = ref_q[k, 1] - m1
+        e2 = ref_q[k, 2] - m2
+        u0 = ffb * ref_qdd[k, 0] + pid_joint_step_k(cf, st, 0, 0, e0, fz0)
+        u1 = ffb * ref_qdd[k, 1] + pid_joint_step_k(cf, st, 0, 1, e1, fz1)
+        u2 = ffb * ref_qdd[k, 2] + pid_joint_step_k(cf, st, 0, 2, e2, fz2)
+        M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2 = _dynamics_row(
+            pvm, 0, m0, m1, m2, v0, v1, v2
+        )
+        t0 = M00 * u0 + M01 * u1 + M02 * u2
+        t0 += c0 + n0
+        t1 = M01 * u0 + M11 * u1 + M12 * u2
+        t1 += c1 + n1
+        t2 = M02 * u0 + M12 * u1 + M22 * u2
+        t2 += c2 + n2
+        if delay_steps > 0:
+            if k == 0:
+                p0 = t0
+                p1 = t1
+                p2 = t2
+            t0, p0 = p0, t0
+            t1, p1 = p1, t1
+            t2, p2 = p2, t2
+        # anti-windup flags for the next sample (clamping), logs
+        fz0 = 1.0 if (abs(t0) >= lim and t0 * e0 > 0.0) else 0.0
+        fz1 = 1.0 if (abs(t1) >= lim and t1 * e1 > 0.0) else 0.0
+        fz2 = 1.0 if (abs(t2) >= lim and t2 * e2 > 0.0) else 0.0
+        s0 = _clip_row(t0, lim)
+        s1 = _clip_row(t1, lim)
+        s2 = _clip_row(t2, lim)
+        theta_log[b, k, 0] = q0
+        theta_log[b, k, 1] = q1
+        theta_log[b, k, 2] = q2
+        tau_log[b, k, 0] = s0
+        tau_log[b, k, 1] = s1
+        tau_log[b, k, 2] = s2
+        if k == nt - 1:
+            break
+        for s in range(substeps):
+            d = dist[k * substeps + s]
+            q0, q1, q2, v0, v1, v2 = _rk4_row(
+                pvp, q0, q1, q2, v0, v1, v2,
+                s0 + a0 * d[0, 0], s1 + a1 * d[0, 1], s2 + a2 * d[0, 2],
+                s0 + a0 * d[1, 0], s1 + a1 * d[1, 1], s2 + a2 * d[1, 2],
+                s0 + a0 * d[2, 0], s1 + a1 * d[2, 1], s2 + a2 * d[2, 2],
+                h,
+            )  # fmt: skip
 
 
 @kernel
@@ -87,6 +267,9 @@ def simulate_k(
     threshold,
 ):
     """Simulate ``B`` closed loops over ``T`` control samples (see the module docstring).
+
+    A thin loop over the rows calling :func:`simulate_row_k` (one thread). See
+    :func:`simulate_parallel_k` for the multi-threaded twin (same arguments, same results).
 
     Parameters
     ----------
@@ -121,74 +304,184 @@ def simulate_k(
     """
     nb = theta0.shape[0]
     nt = ref_q.shape[0]
-    theta = theta0.copy()
-    theta_dot = theta_dot0.copy()
-    state = np.zeros((nb, 3, 2))
-    freeze = np.zeros((nb, 3))
     theta_log = np.full((nb, nt, 3), np.nan)
     tau_log = np.full((nb, nt, 3), np.nan)
     div_step = np.full(nb, -1, dtype=np.int64)
-    active = np.ones(nb, dtype=np.bool_)
-    tau_prev = np.zeros((nb, 3))
-    h = ts / substeps
-    lim = pv_plant[:, 11]
-    for k in range(nt):
-        # divergence check at the sample
-        for i in range(nb):
-            if active[i]:
-                bad = False
-                for j in range(3):
-                    err = ref_q[k, j] - theta[i, j]
-                    if not (abs(err) <= threshold and np.isfinite(theta_dot[i, j])):
-                        bad = True
-                if bad:
-                    active[i] = False
-                    div_step[i] = k
-            if not active[i]:  # park on the reference: finite, cheap, never logged
-                for j in range(3):
-                    theta[i, j] = ref_q[k, j]
-                    theta_dot[i, j] = ref_qd[k, j]
-        theta_m = theta + noise[:, k, :]
-        e = np.empty((nb, 3))
-        for j in range(3):
-            e[:, j] = ref_q[k, j] - theta_m[:, j]
-        u_pid = pid_step_k(coef, state, e, freeze)
-        u = np.empty((nb, 3))
-        for j in range(3):
-            u[:, j] = ff * ref_qdd[k, j] + u_pid[:, j]
-        M, cqd, N = dynamics_terms_k(theta_m, theta_dot, pv_model)
-        tau = np.empty((nb, 3))
-        for j in range(3):
-            tau[:, j] = M[:, j, 0] * u[:, 0] + M[:, j, 1] * u[:, 1] + M[:, j, 2] * u[:, 2]
-            tau[:, j] += cqd[:, j] + N[:, j]
-        if delay_steps > 0:
-            if k == 0:
-                tau_prev[:, :] = tau
-            applied = tau_prev.copy()
-            tau_prev[:, :] = tau
-        else:
-            applied = tau
-        for i in range(nb):
-            for j in range(3):
-                sat = abs(applied[i, j]) >= lim[i]
-                same = applied[i, j] * e[i, j] > 0.0
-                freeze[i, j] = 1.0 if (sat and same) else 0.0
-                if active[i]:
-                    theta_log[i, k, j] = theta[i, j]
-                    tau_log[i, k, j] = min(max(applied[i, j], -lim[i]), lim[i])
-        if k == nt - 1:
-            break
-        t = k * ts
-        for s in range(substeps):
-            theta, theta_dot = _rk4_k(
-                theta, theta_dot, applied, t + s * h, h, pv_plant, amp, omega, t_on, t_off, shifted
-            )
+    dist = disturbance_table_k(nt, ts, substeps, omega, t_on, t_off, shifted)
+    for b in range(nb):
+        simulate_row_k(
+            b,
+            theta0,
+            theta_dot0,
+            ref_q,
+            ref_qd,
+            ref_qdd,
+            coef,
+            pv_plant,
+            pv_model,
+            noise,
+            ff,
+            amp,
+            dist,
+            ts,
+            substeps,
+            delay_steps,
+            threshold,
+            theta_log,
+            tau_log,
+            div_step,
+        )
     return theta_log, tau_log, div_step
+
+
+@parallel_kernel
+def simulate_parallel_k(
+    theta0,
+    theta_dot0,
+    ref_q,
+    ref_qd,
+    ref_qdd,
+    coef,
+    pv_plant,
+    pv_model,
+    noise,
+    ff,
+    amp,
+    omega,
+    t_on,
+    t_off,
+    shifted,
+    ts,
+    substeps,
+    delay_steps,
+    threshold,
+):
+    """:func:`simulate_k` with the rows spread over the numba threads (``prange``).
+
+    Rows are independent, so the result is identical to :func:`simulate_k`'s.
+    """
+    nb = theta0.shape[0]
+    nt = ref_q.shape[0]
+    theta_log = np.empty((nb, nt, 3))
+    tau_log = np.empty((nb, nt, 3))
+    div_step = np.empty(nb, dtype=np.int64)
+    dist = disturbance_table_k(nt, ts, substeps, omega, t_on, t_off, shifted)
+    for b in prange(nb):
+        div_step[b] = -1
+        for k in range(nt):
+            for j in range(3):
+                theta_log[b, k, j] = np.nan
+                tau_log[b, k, j] = np.nan
+        simulate_row_k(
+            b,
+            theta0,
+            theta_dot0,
+            ref_q,
+            ref_qd,
+            ref_qdd,
+            coef,
+            pv_plant,
+            pv_model,
+            noise,
+            ff,
+            amp,
+            dist,
+            ts,
+            substeps,
+            delay_steps,
+            threshold,
+            theta_log,
+            tau_log,
+            div_step,
+        )
+    return theta_log, tau_log, div_step
+
+
+METRIC_NAMES = (
+    "rms_joint_deg",
+    "max_joint_deg",
+    "rms_cartesian_mm",
+    "max_cartesian_mm",
+    "iae_joint_deg_s",
+    "ise_joint_deg2_s",
+    "peak_torque_nm",
+    "rms_torque_nm",
+)
+"""Order of the metrics computed by :func:`tracking_metrics_k` (axis 1 of its output)."""
+
+_RAD2DEG = 180.0 / math.pi
+
+
+@kernel
+def _metrics_row(b, theta_log, tau_log, ref_q, ref_X, pv_plant, n, dt, out):
+    """Metrics of row ``b`` over its first ``n`` samples into ``out[b] (8, 3)``."""
+    acc = np.zeros((8, 3))
+    nan_seen = np.zeros((3, 3))  # joint / Cartesian / torque maxima hit a NaN
+    for k in range(n):
+        q0 = theta_log[b, k, 0]
+        q1 = theta_log[b, k, 1]
+        q2 = theta_log[b, k, 2]
+        x, y, z = _fk_row(pv_plant, b, q0, q1, q2)
+        for j in range(3):
+            qj = q0 if j == 0 else (q1 if j == 1 else q2)
+            xj = x if j == 0 else (y if j == 1 else z)
+            ej = _RAD2DEG * (ref_q[k, j] - qj)
+            ec = 1e3 * (ref_X[k, j] - xj)
+            tj = tau_log[b, k, j]
+            acc[0, j] += ej * ej
+            acc[2, j] += ec * ec
+            acc[4, j] += abs(ej)
+            acc[7, j] += tj * tj
+            if abs(ej) > acc[1, j]:
+                acc[1, j] = abs(ej)
+            elif not abs(ej) <= acc[1, j]:
+                nan_seen[0, j] = 1.0
+            if abs(ec) > acc[3, j]:
+                acc[3, j] = abs(ec)
+            elif not abs(ec) <= acc[3, j]:
+                nan_seen[1, j] = 1.0
+            if abs(tj) > acc[6, j]:
+                acc[6, j] = abs(tj)
+            elif not abs(tj) <= acc[6, j]:
+                nan_seen[2, j] = 1.0
+    for j in range(3):
+        out[b, 0, j] = math.sqrt(acc[0, j] / n)
+        out[b, 1, j] = math.nan if nan_seen[0, j] > 0.0 else acc[1, j]
+        out[b, 2, j] = math.sqrt(acc[2, j] / n)
+        out[b, 3, j] = math.nan if nan_seen[1, j] > 0.0 else acc[3, j]
+        out[b, 4, j] = acc[4, j] * dt
+        out[b, 5, j] = acc[0, j] * dt
+        out[b, 6, j] = math.nan if nan_seen[2, j] > 0.0 else acc[6, j]
+        out[b, 7, j] = math.sqrt(acc[7, j] / n)
+
+
+@parallel_kernel
+def tracking_metrics_k(theta_log, tau_log, ref_q, ref_X, pv_plant, div_step, dt):
+    """Tracking metrics of a batch of runs in one pass, ``(B, 8, 3)`` (order :data:`METRIC_NAMES`).
+
+    Per row over the samples before divergence: RMS and max of the joint error
+    ``θd − θ`` (deg), of the Cartesian error ``Xd − FK(θ)`` (mm, FK with the row's plant
+    ``pv_plant``), IAE (deg·s) and ISE (deg²·s) of the joint error (rectangle rule, ``dt`` s),
+    peak and RMS torque (N·m). Same definitions as :mod:`pidgym.metrics.tracking`; rows that
+    diverged (``div_step >= 0``) are NaN (the task reports them with a reason).
+    """
+    nb = theta_log.shape[0]
+    nt = theta_log.shape[1]
+    out = np.empty((nb, 8, 3))
+    for b in prange(nb):
+        if div_step[b] >= 0 or nt == 0:
+            for i in range(8):
+                for j in range(3):
+                    out[b, i, j] = np.nan
+        else:
+            _metrics_row(b, theta_log, tau_log, ref_q, ref_X, pv_plant, nt, dt, out)
+    return out
 
 
 # =========================================================================================
 # Python driver
 # =========================================================================================
+import threading  # noqa: E402
 from collections.abc import Sequence  # noqa: E402
 from dataclasses import dataclass  # noqa: E402
 
@@ -233,6 +526,27 @@ class DeltaRun:
         """``(B,)`` bool."""
         return self.div_step >= 0
 
+    def tracking_metrics(self, pv_plant: np.ndarray) -> dict[str, np.ndarray]:
+        """The tracking metrics of every row (:func:`tracking_metrics_k`), keyed by
+        :data:`METRIC_NAMES`, each ``(B, 3)``; NaN for rows that diverged.
+
+        ``pv_plant (B, N_PARAMS)``: the rows' plant parameters (for the Cartesian FK), e.g.
+        ``stack_params([sc.plant for sc in scenarios], B)``.
+        """
+        ref = self.reference
+        T = self.theta.shape[1]
+        dt = float(ref.t[1] - ref.t[0]) if T > 1 else 1.0
+        out = tracking_metrics_k(
+            self.theta,
+            self.tau,
+            np.ascontiguousarray(ref.theta),
+            np.ascontiguousarray(ref.X),
+            np.ascontiguousarray(pv_plant, dtype=np.float64),
+            self.div_step,
+            dt,
+        )
+        return {name: out[:, i, :] for i, name in enumerate(METRIC_NAMES)}
+
     @property
     def valid(self) -> np.ndarray:
         """``(B, T)`` bool: samples before divergence."""
@@ -251,8 +565,11 @@ _REF_CACHE: dict[tuple, JointReference] = {}
 def reference_for(scenario) -> JointReference:
     """The joint reference of a scenario at its control samples (cached per path/geometry/ts)."""
     path: Waypoints = scenario.path
-    key = (id(path) if scenario.waypoints is not None else "table_iii", scenario.ts,
-           _geometry_key(scenario.model))
+    key = (
+        id(path) if scenario.waypoints is not None else "table_iii",
+        scenario.ts,
+        _geometry_key(scenario.model),
+    )
     ref = _REF_CACHE.get(key)
     if ref is None:
         t_end = float(path.times[-1])
@@ -265,7 +582,9 @@ def reference_for(scenario) -> JointReference:
     return ref
 
 
-def draw_noise(noise_deg: np.ndarray, seeds: Sequence[int] | np.ndarray, n_samples: int) -> np.ndarray:
+def draw_noise(
+    noise_deg: np.ndarray, seeds: Sequence[int] | np.ndarray, n_samples: int
+) -> np.ndarray:
     """Uniform measurement noise ``(B, T, 3)`` in rad, row ``i`` from ``default_rng(seeds[i])``.
 
     Rows with zero amplitude get exact zeros (and consume no random numbers).
@@ -279,10 +598,28 @@ def draw_noise(noise_deg: np.ndarray, seeds: Sequence[int] | np.ndarray, n_sampl
     return out
 
 
+PARALLEL_MIN_ROWS = 4
+"""Batches of at least this many rows use :func:`simulate_parallel_k` (all numba threads) when
+``simulate_delta(parallel=None)``; smaller ones run on one thread (measured in
+docs/performance.md: below that the thread start-up and the imbalance of 2-3 rows over two
+cores do not pay)."""
+
+_PARALLEL_LOCK = threading.Lock()
+
+
+def _parallel_available() -> bool:
+    if not is_compiled():
+        return False
+    import numba
+
+    return int(numba.get_num_threads()) > 1
+
+
 def simulate_delta(
     gains: PIDGains,
     scenarios,
     noise_seeds: Sequence[int] | np.ndarray | int = 0,
+    parallel: bool | None = None,
 ) -> DeltaRun:
     """Simulate a batch of closed loops.
 
@@ -295,6 +632,12 @@ def simulate_delta(
         amplitude and feed-forward; the path and numerical settings must be shared.
     noise_seeds : int or (B,) ints
         Seeds of the per-row measurement noise.
+    parallel : bool, optional
+        Spread the rows over the numba threads (:func:`simulate_parallel_k`). ``None``
+        (default) does so for ``B >= PARALLEL_MIN_ROWS`` when compiled with more than one
+        thread. Results are identical either way. numba's default thread pool cannot be
+        entered by two Python threads at once, so a call made while another thread is inside
+        the parallel kernel runs on one thread instead of failing.
 
     Returns
     -------
@@ -329,7 +672,9 @@ def simulate_delta(
     t_on, t_off = (float(v) for v in first.disturbance_window)
     theta0 = np.ascontiguousarray(np.broadcast_to(ref.theta[0], (B, 3)))
     theta_dot0 = np.ascontiguousarray(np.broadcast_to(ref.theta_dot[0], (B, 3)))
-    theta, tau, div = simulate_k(
+    if parallel is None:
+        parallel = B >= PARALLEL_MIN_ROWS and _parallel_available()
+    args = (
         theta0,
         theta_dot0,
         np.ascontiguousarray(ref.theta),
@@ -350,11 +695,19 @@ def simulate_delta(
         int(first.delay_steps),
         float(first.divergence_threshold_rad),
     )
+    if parallel and _PARALLEL_LOCK.acquire(blocking=False):
+        try:
+            theta, tau, div = simulate_parallel_k(*args)
+        finally:
+            _PARALLEL_LOCK.release()
+    else:
+        theta, tau, div = simulate_k(*args)
     return DeltaRun(reference=ref, theta=theta, tau=tau, div_step=div)
 
 
 def _as_rows3(gains: PIDGains, B: int) -> PIDGains:
     """Broadcast gains to ``(B, 3)`` (one gain set per row applied to all three joints)."""
+
     def b(x):
         x = np.asarray(x, dtype=float)
         if x.ndim == 1:

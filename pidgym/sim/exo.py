@@ -4,9 +4,12 @@ One compiled kernel integrates a whole batch of episodes (one gain set, paramete
 controller configuration and human motion per row) with fixed-step RK4. Rows are independent
 and run in parallel (``numba.prange``); a row that diverges is stopped at once.
 
-State per row, ``x (B, 10)``: ``q_M`` (2, rad), ``qd_M`` (2, rad/s), PID integrator ``z`` (2, A),
+State per row, ``x (B, 14)``: ``q_M`` (2, rad), ``qd_M`` (2, rad/s), PID integrator ``z`` (2, A),
 armature current ``i`` (2, A; used only with the armature lag), derivative filter ``f``
-(2, N·m; used only with the filtered derivative).
+(2, N·m; continuous filtered derivative) or the digital controller's derivative state, the
+held current command (2, A) and the previous sampled error (2, N·m) of the digital
+controller (``control_period > 0``; those states change only at the control samples, the ODE
+leaves them constant).
 
 Samples: ``t_k = k dt``, ``k = 0..n_steps``. At every sample the kernel accumulates, per joint,
 ``sum e^2``, ``sum |e|``, ``max |e|`` of ``e = q_M - q_H`` and ``max |i|`` of the flowing
@@ -15,7 +18,8 @@ current, so eq. (33) and the error metrics use every integration sample; the tim
 
 Divergence (documented, checked at every sample): a non-finite state, ``|q_M - q_H| > err_lim``
 on a joint (default pi rad: the robot half a turn away from the human) or
-``|qd_M| > vel_lim`` (default 100 rad/s). The row stops there; :class:`ExoSimResult` flags it.
+``|qd_M| > vel_lim`` (default 1000 rad/s; the paper preset's violent step reaches 170 rad/s).
+The row stops there; :class:`ExoSimResult` flags it.
 """
 
 from __future__ import annotations
@@ -27,7 +31,13 @@ from typing import Any
 import numpy as np
 
 from pidgym._jit import is_compiled, kernel, parallel_kernel
-from pidgym.controllers.exo_pid import ExoPIDConfig, _pid_joint_row, check_gains
+from pidgym.controllers.exo_pid import (
+    CV_TS,
+    ExoPIDConfig,
+    _pid_joint_row,
+    check_gains,
+    pid_sample_row,
+)
 from pidgym.errors import ConfigError, ShapeError
 from pidgym.plants.exoskeleton import (
     PV_KT,
@@ -36,6 +46,7 @@ from pidgym.plants.exoskeleton import (
     _bounds_row,
     _interaction_row,
     _motor_row,
+    _trig_row,
     gravity,
     interaction_torque,
 )
@@ -46,8 +57,11 @@ if is_compiled():  # numba only recognises its own prange object inside a kernel
 else:
     prange = range
 
-N_STATE = 10
+N_STATE = 14
 N_AUX = 6  # flowing current (2), interaction torque (2), q_H (2)
+AUX_I = N_STATE
+AUX_T = N_STATE + 2
+AUX_QH = N_STATE + 4
 N_ACC = 8  # sum e^2 (2), sum |e| (2), max |e| (2), max |i| (2)
 REC_COLS = 6  # q_M (2), q_H (2), i (2)
 
@@ -75,15 +89,21 @@ def _rhs_into(
     q2 = x[r, 1]
     w1 = x[r, 2]
     w2 = x[r, 3]
-    t1, t2, td1, td2 = _interaction_row(qh1, qh2, wh1, wh2, q1, q2, w1, w2, pv, b)
+    s1, c1, s2, c2, s12, c12 = _trig_row(q1, q2)
+    t1, t2, td1, td2 = _interaction_row(qh1, qh2, wh1, wh2, s1, c1, s12, c12, w1, w2, pv, b)
     lo1, hi1 = _bounds_row(w1, pv, b)
     lo2, hi2 = _bounds_row(w2, pv, b)
-    ic1, zd1, fd1 = _pid_joint_row(0, t1, td1, x[r, 4], x[r, 8], gains, cv, b, lo1, hi1)
-    ic2, zd2, fd2 = _pid_joint_row(1, t2, td2, x[r, 5], x[r, 9], gains, cv, b, lo2, hi2)
+    if cv[b, CV_TS] > 0.0:  # digital controller: the held command, clipped by the drive
+        ic1 = min(max(x[r, 10], lo1), hi1)
+        ic2 = min(max(x[r, 11], lo2), hi2)
+        zd1 = zd2 = fd1 = fd2 = 0.0
+    else:
+        ic1, zd1, fd1 = _pid_joint_row(0, t1, td1, x[r, 4], x[r, 8], gains, cv, b, lo1, hi1)
+        ic2, zd2, fd2 = _pid_joint_row(1, t2, td2, x[r, 5], x[r, 9], gains, cv, b, lo2, hi2)
     di1, i1 = _motor_row(ic1, x[r, 6], w1, pv, b)
     di2, i2 = _motor_row(ic2, x[r, 7], w2, pv, b)
     kt = pv[b, PV_KT]
-    a1, a2 = _accel_row(q1, q2, w1, w2, kt * i1 + t1, kt * i2 + t2, pv, b)
+    a1, a2 = _accel_row(s1, s2, c2, s12, w1, w2, kt * i1 + t1, kt * i2 + t2, pv, b)
     out[r, 0] = w1
     out[r, 1] = w2
     out[r, 2] = a1
@@ -94,12 +114,14 @@ def _rhs_into(
     out[r, 7] = di2
     out[r, 8] = fd1
     out[r, 9] = fd2
-    out[r, 10] = i1
-    out[r, 11] = i2
-    out[r, 12] = t1
-    out[r, 13] = t2
-    out[r, 14] = qh1
-    out[r, 15] = qh2
+    for m in range(10, N_STATE):
+        out[r, m] = 0.0
+    out[r, AUX_I] = i1
+    out[r, AUX_I + 1] = i2
+    out[r, AUX_T] = t1
+    out[r, AUX_T + 1] = t2
+    out[r, AUX_QH] = qh1
+    out[r, AUX_QH + 1] = qh2
 
 
 @kernel
@@ -118,7 +140,7 @@ def closed_loop_rhs(
 ) -> np.ndarray:
     """Closed-loop state derivative at time ``t`` (s) for every row of ``x (B, 10)``.
 
-    Returns ``(B, 16)``: ``dx/dt`` (10, state order of the module docstring), then the
+    Returns ``(B, 20)``: ``dx/dt`` (14, state order of the module docstring), then the
     flowing current ``i1, i2`` (A), the interaction torque ``T1, T2`` (N·m) and ``q_H`` (rad).
     """
     n = x.shape[0]
@@ -159,8 +181,31 @@ def _simulate_row(
     k4 = np.empty((1, N_STATE + N_AUX))
     for m in range(N_STATE):
         x[0, m] = x0[b, m]
+    ts = cv[b, CV_TS]
+    n_ctrl = int(round(ts / dt)) if ts > 0.0 else 0
     _rhs_into(0.0, x, 0, b, gains, pv, cv, tp, seg, seg_n, smp, smp_h, smp_n, k1)
     for k in range(n_steps + 1):
+        # ---- digital controller sample (zero-order hold until the next one)
+        if n_ctrl > 0 and k % n_ctrl == 0:
+            for j in range(2):
+                lo, hi = _bounds_row(x[0, 2 + j], pv, b)
+                ic, e, zn, d = pid_sample_row(
+                    j,
+                    k1[0, AUX_T + j],
+                    x[0, 12 + j],
+                    x[0, 4 + j],
+                    x[0, 8 + j],
+                    gains,
+                    cv,
+                    b,
+                    lo,
+                    hi,
+                )
+                x[0, 10 + j] = ic
+                x[0, 12 + j] = e
+                x[0, 4 + j] = zn
+                x[0, 8 + j] = d
+            _rhs_into(k * dt, x, 0, b, gains, pv, cv, tp, seg, seg_n, smp, smp_h, smp_n, k1)
         # ---- sample t_k: accumulate, record, check divergence
         bad = False
         for m in range(N_STATE):
@@ -170,14 +215,14 @@ def _simulate_row(
             r = k // rec_every
             rec[b, r, 0] = x[0, 0]
             rec[b, r, 1] = x[0, 1]
-            rec[b, r, 2] = k1[0, 14]
-            rec[b, r, 3] = k1[0, 15]
-            rec[b, r, 4] = k1[0, 10]
-            rec[b, r, 5] = k1[0, 11]
+            rec[b, r, 2] = k1[0, AUX_QH]
+            rec[b, r, 3] = k1[0, AUX_QH + 1]
+            rec[b, r, 4] = k1[0, AUX_I]
+            rec[b, r, 5] = k1[0, AUX_I + 1]
         for j in range(2):
-            e = x[0, j] - k1[0, 14 + j]
+            e = x[0, j] - k1[0, AUX_QH + j]
             ae = abs(e)
-            ai = abs(k1[0, 10 + j])
+            ai = abs(k1[0, AUX_I + j])
             acc[b, j] += e * e
             acc[b, 2 + j] += ae
             if ae > acc[b, 4 + j]:
@@ -327,10 +372,11 @@ def _broadcast(value: Any, n: int, cls: type, name: str) -> list[Any]:
 def initial_state(
     params: Sequence[ExoParams], controllers: Sequence[ExoPIDConfig], motions: Sequence[HumanMotion]
 ) -> np.ndarray:
-    """Initial states ``(B, 10)``: robot at rest at ``motion.start``, integrator in equilibrium.
+    """Initial states ``(B, 14)``: robot at rest at ``motion.start``, integrator in equilibrium.
 
     ``z(0) = G(q0)/K_t`` (``integrator_init="gravity"``) or 0; armature current ``i(0) = z(0)``
-    (the equilibrium current before ``t = 0``); derivative filter ``f(0) = sigma T(0)`` (no kick).
+    (the equilibrium current before ``t = 0``); derivative filter ``f(0) = sigma T(0)`` (no
+    kick), or, for a digital controller, previous error ``sigma T(0)``, derivative state 0.
     """
     n = len(params)
     x0 = np.zeros((n, N_STATE))
@@ -343,7 +389,12 @@ def initial_state(
         x0[b, 6:8] = x0[b, 4:6]
         qh0, qdh0, _ = m.evaluate([0.0])
         tq, _ = interaction_torque(qh0[0], q0, p, qd_h=qdh0[0])
-        x0[b, 8:10] = (1.0 if c.sign == "assistive" else -1.0) * tq
+        e0 = (1.0 if c.sign == "assistive" else -1.0) * tq
+        if c.control_period > 0.0:
+            x0[b, 10:12] = x0[b, 4:6]
+            x0[b, 12:14] = e0
+        else:
+            x0[b, 8:10] = e0
     return x0
 
 
@@ -357,7 +408,7 @@ def simulate_exo(
     dt: float = 1e-4,
     record_dt: float | None = None,
     err_lim: float = np.pi,
-    vel_lim: float = 100.0,
+    vel_lim: float = 1000.0,
 ) -> ExoSimResult:
     """Simulate ``B`` closed-loop episodes in one compiled, parallel call.
 
@@ -390,6 +441,14 @@ def simulate_exo(
     rec_every = int(round(rdt / dt))
     if rec_every < 1 or abs(rec_every * dt - rdt) > 1e-9:
         raise ConfigError(f"record_dt = {rdt} s must be a positive multiple of dt = {dt} s")
+    for c in clist:
+        if c.control_period > 0.0:
+            n_ctrl = int(round(c.control_period / dt))
+            if n_ctrl < 1 or abs(n_ctrl * dt - c.control_period) > 1e-9:
+                raise ConfigError(
+                    f"control_period = {c.control_period} s must be a positive multiple of "
+                    f"dt = {dt} s"
+                )
     if not (err_lim > 0 and vel_lim > 0):
         raise ConfigError("err_lim and vel_lim must be > 0")
     pv = np.ascontiguousarray(np.stack([p.as_array() for p in plist]))

@@ -208,9 +208,13 @@ class _DeltaBase(TuningProblem):
         tf: str = "eq23",
         measure: str = "linear",
         waypoints: Any = None,
+        ms_max_db: float | None = None,
     ) -> None:
         super().__init__()
         from pidgym.envs.delta_task import delta_space
+
+        self._cache: dict[bytes, tuple[float, np.ndarray]] = {}
+        self.ms_max_db = None if ms_max_db is None else float(ms_max_db)
 
         self.scenario_name = str(scenario)
         self.tf_mode = tf
@@ -222,6 +226,7 @@ class _DeltaBase(TuningProblem):
             "tf": tf,
             "measure": measure,
             "waypoints": _waypoints_option(waypoints),
+            "ms_max_db": self.ms_max_db,
         }
 
     # -- helpers
@@ -230,12 +235,43 @@ class _DeltaBase(TuningProblem):
 
         return gains_from_vectors(self.space.check(np.atleast_2d(X), "gains"))
 
-    def violations(self, X: np.ndarray) -> np.ndarray:
-        """Monje violation vectors ``(n, 6)`` of the rows of ``X``."""
+    _CACHE_MAX = 200_000
+
+    def monje_rows(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(J (n,), violations (n, m))`` of the rows of ``X``, memoised per row.
+
+        The violation columns are the six of :data:`~pidgym.controllers.frequency.VIOLATION_NAMES`
+        plus, with the option ``ms_max_db``, ``max(0, peak|S| - ms_max_db)`` (dB). The cache
+        (keyed by the exact bytes of a row) makes the optimisers' re-sampling loops and the
+        fitness after an ask-time check cost one frequency analysis per distinct row.
+        """
         from pidgym.controllers.frequency import monje_evaluate
 
-        g = self.gains(X)
-        return monje_evaluate(g.kp, g.ti, g.td, g.tf, spec=self.spec).violations
+        X = np.atleast_2d(np.asarray(X, dtype=float))
+        keys = [row.tobytes() for row in X]
+        cache = self._cache
+        new = [i for i, k in enumerate(keys) if k not in cache]
+        if new:
+            uniq = list(dict.fromkeys(keys[i] for i in new))
+            first = {k: i for i, k in reversed(list(enumerate(keys)))}
+            rows = X[[first[k] for k in uniq]]
+            g = self.gains(rows)
+            fr = monje_evaluate(g.kp, g.ti, g.td, g.tf, spec=self.spec)
+            viol = fr.violations
+            if self.ms_max_db is not None:
+                extra = np.maximum(0.0, np.asarray(fr.peak_s_db, dtype=float) - self.ms_max_db)
+                viol = np.column_stack([viol, np.where(np.isfinite(extra), extra, 1e3)])
+            if len(cache) + len(uniq) > self._CACHE_MAX:
+                cache.clear()
+            for j, k in enumerate(uniq):
+                cache[k] = (float(fr.flat_phase_j[j]), viol[j].copy())
+        J = np.array([cache[k][0] for k in keys])
+        V = np.stack([cache[k][1] for k in keys])
+        return J, V
+
+    def violations(self, X: np.ndarray) -> np.ndarray:
+        """Monje violation vectors ``(n, m)`` of the rows of ``X`` (see :meth:`monje_rows`)."""
+        return self.monje_rows(X)[1]
 
     def _simulate(self, X: np.ndarray, contexts: list, seeds: np.ndarray, frequency: bool):
         from pidgym.envs.delta_task import evaluate_delta
@@ -318,8 +354,11 @@ class DeltaMonjeProblem(_DeltaBase):
         measure: str = "linear",
         scenario: str = "robust",
         waypoints: Any = None,
+        ms_max_db: float | None = None,
     ) -> None:
-        super().__init__(scenario=scenario, tf=tf, measure=measure, waypoints=waypoints)
+        super().__init__(
+            scenario=scenario, tf=tf, measure=measure, waypoints=waypoints, ms_max_db=ms_max_db
+        )
         if constraints not in ("resample", "deb"):
             raise ConfigError(f"delta-monje: constraints must be 'resample' or 'deb', got {constraints!r}")
         self.mode = constraints
@@ -331,17 +370,13 @@ class DeltaMonjeProblem(_DeltaBase):
             self.cost_label = "flat-phase cost J over log10 ω (rad²·dec)"
 
     def make_fitness(self, noise_seed: int) -> Fitness:
-        from pidgym.controllers.frequency import monje_evaluate
-
-        spec = self.spec
         mode = self.mode
 
         def fitness(X: np.ndarray):
-            g = self.gains(X)
-            fr = monje_evaluate(g.kp, g.ti, g.td, g.tf, spec=spec)
+            J, V = self.monje_rows(X)
             if mode == "deb":
-                return fr.flat_phase_j, fr.violations
-            return fr.flat_phase_j
+                return J, V
+            return J
 
         return fitness
 
@@ -393,10 +428,13 @@ class DeltaTrackingProblem(_DeltaBase):
         waypoints: Any = None,
         noise_seed: int | None = None,
         heldout_randomize: bool = False,
+        ms_max_db: float | None = None,
     ) -> None:
         from pidgym.envs.delta_task import COSTS
 
-        super().__init__(scenario=scenario, tf=tf, measure=measure, waypoints=waypoints)
+        super().__init__(
+            scenario=scenario, tf=tf, measure=measure, waypoints=waypoints, ms_max_db=ms_max_db
+        )
         if cost not in COSTS:
             raise ConfigError(f"delta-tracking: unknown cost {cost!r}; valid: {list(COSTS)}")
         if constraints not in ("none", "resample", "deb"):

@@ -118,13 +118,13 @@ def plot_landscape(
     if grid_2d is not None:
         x, y, z = grid_2d
         ax2 = fig.add_subplot(1, 2, 2)
-        m = ax2.pcolormesh(x, y, np.log10(z), shading="nearest", cmap="viridis")
+        m = ax2.pcolormesh(np.arange(x.size), np.arange(y.size), np.log10(z), shading="nearest")
+        ax2.set_xticks(np.arange(x.size), [f"{v:.3g}" for v in x])
+        ax2.set_yticks(np.arange(y.size), [f"{v:.3g}" for v in y])
         ax2.set(
-            xscale="log",
-            yscale="log",
-            xlabel="Kp (both joints, A/(N·m))",
-            ylabel="Kd (both joints, A·s/(N·m))",
-            title="best cost over Ki, log10 rad²",
+            xlabel="Kp, both joints (A/(N·m))",
+            ylabel="Kd, both joints (A·s/(N·m))",
+            title="best cost over the other gains (log10 rad²)",
         )
         fig.colorbar(m, ax=ax2)
     fig.tight_layout()

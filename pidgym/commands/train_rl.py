@@ -1,0 +1,156 @@
+"""train an SB3 gain-tuning policy (PPO, SAC, TD3) on a pidgym env (needs pidgym[rl])
+
+``pidgym train-rl ENV_ID --algo ppo|sac|td3 [--timesteps N] [--seed S] --out DIR``
+
+The budget ``--timesteps`` counts simulated episodes (one env step = one closed-loop episode).
+The run saves ``model.zip``, ``config.json`` and ``trace.jsonl`` in ``DIR`` and scores the
+trained (deterministic) policy on held-out scenarios with the one evaluator
+(:mod:`pidgym.rl.evaluate`), writing ``heldout.json``; those scoring episodes are reported
+separately and are not part of the training budget. SB3/torch are imported only inside
+:func:`run`, so the CLI itself works without the RL extra.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from pidgym.errors import ConfigError
+
+
+def parse_env_kwargs(text: str | None) -> dict[str, Any]:
+    """``--env-kwargs`` JSON object -> dict (clear error for bad JSON)."""
+    if not text:
+        return {}
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise ConfigError(
+            f"--env-kwargs must be a JSON object, e.g. '{{\"randomize\": true}}': {exc}"
+        ) from None
+    if not isinstance(value, dict):
+        raise ConfigError("--env-kwargs must be a JSON object (a dict)")
+    return value
+
+
+def add_env_arguments(p: argparse.ArgumentParser) -> None:
+    """Env selection flags shared with ``compare-rl``."""
+    p.add_argument("env_id", metavar="ENV_ID", help="DeltaPID-v0 or ExoPID-v0")
+    p.add_argument(
+        "--env-kwargs",
+        default=None,
+        metavar="JSON",
+        help="env constructor arguments as JSON, e.g. '{\"randomize\": true}'",
+    )
+    p.add_argument(
+        "--waypoints",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="DeltaPID-v0 only: CSV waypoints (t,x,y,z) instead of Table III",
+    )
+    p.add_argument(
+        "--n-envs", type=int, default=32, help="episodes per batched simulation call (default 32)"
+    )
+
+
+def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
+    """``--env-kwargs`` plus ``--waypoints`` (kept JSON-able: the path as a string)."""
+    kw = parse_env_kwargs(args.env_kwargs)
+    if args.waypoints is not None:
+        if not args.waypoints.exists():
+            raise FileNotFoundError(f"waypoint file {args.waypoints} does not exist")
+        kw["waypoints"] = str(args.waypoints)
+    return kw
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """Flags of ``pidgym train-rl``."""
+    add_env_arguments(p)
+    p.add_argument("--algo", choices=("ppo", "sac", "td3"), default="ppo")
+    p.add_argument(
+        "--timesteps",
+        type=int,
+        default=2048,
+        help="episode budget (rounded down to the algorithm's granularity; default 2048)",
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--reward",
+        choices=("neg_log_cost", "neg_cost"),
+        default="neg_log_cost",
+        help="training reward transform (evaluation always uses the cost)",
+    )
+    p.add_argument(
+        "--hyperparams",
+        default=None,
+        metavar="JSON",
+        help="SB3 hyperparameter overrides as JSON, e.g. '{\"learning_rate\": 3e-4}'",
+    )
+    p.add_argument(
+        "--n-eval",
+        type=int,
+        default=5,
+        help="held-out scenarios to score the trained policy on (default 5; 0 = skip)",
+    )
+    p.add_argument("--tensorboard", action="store_true", help="write TensorBoard logs in DIR/tb")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def run(args: argparse.Namespace) -> int:
+    """``pidgym train-rl``."""
+    try:
+        from pidgym.rl.evaluate import ScenarioSet, evaluate_policy, heldout_seeds
+        from pidgym.rl.policies import SB3GainPolicy
+        from pidgym.rl.train import TrainConfig, train
+    except ImportError as exc:
+        raise ConfigError(
+            f"train-rl needs the RL extra (pip install 'pidgym[rl]'): {exc}"
+        ) from None
+    from pidgym.commands.common import fmt, write_result
+
+    hp = parse_env_kwargs(args.hyperparams) if args.hyperparams else {}
+    cfg = TrainConfig(
+        env_id=args.env_id,
+        algo=args.algo,
+        timesteps=args.timesteps,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        env_kwargs=env_kwargs_from_args(args),
+        hyperparams=hp,
+        reward=args.reward,
+        tensorboard=args.tensorboard,
+    )
+    progress = not args.no_progress and bool(getattr(sys.stderr, "isatty", lambda: False)())
+    res = train(cfg, args.out, progress=progress)
+    print(
+        f"{cfg.algo} on {cfg.env_id}: {res.episodes} episodes in {res.seconds:.1f} s "
+        f"({1e3 * res.seconds / max(res.episodes, 1):.1f} ms/episode), "
+        f"best cost seen {fmt(res.venv.best_cost)}"
+    )
+    if args.n_eval > 0:
+        task = res.venv.task
+        scen = ScenarioSet.from_env_seeds(task, heldout_seeds(args.n_eval))
+        ev = evaluate_policy(SB3GainPolicy(res.model, task.space, label=cfg.algo), task, scen)
+        write_result(
+            args.out / "heldout.json",
+            {
+                "env_id": cfg.env_id,
+                "algo": cfg.algo,
+                "seed": cfg.seed,
+                "episodes": res.episodes,
+                "heldout_seeds": list(scen.seeds or ()),
+                "gain_names": list(task.space.names),
+                **ev.summary(),
+            },
+        )
+        print(
+            f"held-out ({args.n_eval} scenarios, not counted in the budget): mean cost "
+            f"{fmt(ev.mean_cost)}, median {fmt(ev.median_cost)}, diverged {int(ev.diverged.sum())}"
+        )
+    print(f"wrote {args.out / 'model.zip'} and {args.out / 'config.json'}")
+    return 0

@@ -1,0 +1,14 @@
+"""RL baseline: stable-baselines3 gain-tuning policies on the pidgym envs (optional extra).
+
+Modules (SB3/torch are imported only by the ones that need them):
+
+* :mod:`pidgym.rl.vecenv` — SB3 ``VecEnv`` adapter over the native batched simulator (SB3);
+* :mod:`pidgym.rl.train` — PPO/SAC/TD3 training sized for one-step episodes (SB3, torch);
+* :mod:`pidgym.rl.policies` — gain policies: fixed gains, per-context tables, SB3 models;
+* :mod:`pidgym.rl.evaluate` — the one evaluator every policy is scored with;
+* :mod:`pidgym.rl.compare` — ``pidgym compare-rl``: RL vs optimisers, fixed and randomised
+  scenarios (SB3 only when it trains);
+* :mod:`pidgym.rl.report` — the comparison's section of ``pidgym report DIR`` (no SB3).
+
+Install with ``pip install 'pidgym[rl]'``; see ``docs/rl.md``.
+"""

@@ -1,0 +1,199 @@
+"""The compiled Delta path equals the plain-numpy reference (issue 5, item 1).
+
+The reference is the very same kernel source run as interpreted Python/numpy
+(``PIDGYM_PURE_NUMPY=1``, see :mod:`pidgym._jit`). One script is run twice in subprocesses,
+once compiled and once pure, and every output is compared to 1e-10 relative:
+
+* the plant kernels on random states (both lumpings, Table I/V masses, a torque limit,
+  unreachable/non-finite rows that must come back NaN in both);
+* whole closed-loop episodes on a short waypoint path (0.3 s, 301 samples, so the pure run
+  stays at a few seconds) in the three scenario families, with the disturbance window moved
+  inside the horizon, torque saturation with anti-windup, a one-sample delay, 2 RK4
+  sub-steps, the shifted disturbance phase and a diverging row; plus the episode costs and
+  metrics of :func:`pidgym.envs.delta_task.evaluate_delta` on the same batch.
+
+The serial and the multi-threaded simulation kernels must agree bit for bit.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+_SCRIPT = textwrap.dedent(
+    """
+    import json, sys
+    from dataclasses import replace
+    import numpy as np
+    from pidgym import _jit
+    from pidgym.plants import delta as dp
+    from pidgym.envs.delta_scenarios import make_scenario
+    from pidgym.envs.delta_task import evaluate_delta, gains_from_vectors
+    from pidgym.sim import delta as sd
+    from pidgym.trajectories.delta_path import Waypoints
+
+    out = {"compiled": _jit.is_compiled()}
+
+    # ---- plant kernels on random states
+    rng = np.random.default_rng(11)
+    n = 12
+    P = np.column_stack(
+        [rng.uniform(-.25, .25, n), rng.uniform(-.25, .25, n), rng.uniform(-.8, -.45, n)]
+    )
+    P[0] = [3.0, 0.0, -0.6]     # unreachable
+    P[1] = [0.0, 0.0, 0.1]      # above the base
+    params = [dp.DeltaParams.table_i(), dp.DeltaParams.table_v(torque_limit=2.0),
+              dp.DeltaParams.table_i(gravity_lumping="consistent", m4=0.4)]
+    pv = dp.stack_params(params * (n // 3), n)
+    th = dp.ik_k(P, pv)
+    th[0] = [0.1, 0.2, 0.3]
+    th[1] = [np.nan, 0.2, 0.3]  # non-finite input
+    w = rng.normal(scale=3.0, size=(n, 3))
+    tau = rng.normal(scale=5.0, size=(n, 3))
+    M, c, N = dp.dynamics_terms_k(th, w, pv)
+    Pk, Jk, Xd, jd = dp.kinematics_k(th, w, pv)
+    out.update({
+        "ik": dp.ik_k(P, pv), "fk": dp.fk_k(th, pv), "J": dp.jacobian_k(th, pv),
+        "J_pose": dp.jacobian_from_pose_k(th, dp.fk_k(th, pv), pv),
+        "kin_P": Pk, "kin_J": Jk, "kin_Xd": Xd, "kin_jd": jd,
+        "M": M, "c": c, "N": N, "Mk": dp.mass_matrix_k(th, pv),
+        "ck": dp.coriolis_k(th, w, pv), "Nk": dp.gravity_k(th, pv),
+        "acc": dp.forward_dynamics_k(th, w, tau, pv),
+        "acc_ext": dp.forward_dynamics_ext_k(th, w, tau, 0.3 * tau, pv),
+        "clip": dp.clip_torque_k(tau, pv),
+        "rates": np.stack(dp.ik_rates_k(P, w, tau, pv)),
+        "inv3": dp.inv3_k(M), "solve3": dp.solve3_k(M, tau),
+    })
+
+    # ---- whole short episodes
+    path = Waypoints(
+        times=[0.0, 0.15, 0.3],
+        points=[[0.0, 0.0, -0.508], [0.05, 0.0, -0.6], [0.0, 0.03, -0.55]],
+    )
+    x = np.array([
+        [1853.4, 1.73, 0.0413],
+        [900.0, 0.5, 0.02],
+        [3000.0, 5.0, 0.06],
+        [9000.0, 0.02, 0.9],     # diverges
+        [50.0, 100.0, 1e-4],     # sluggish
+        [1500.0, 2.0, 0.03],
+    ])
+    seeds = np.arange(100, 100 + x.shape[0])
+    cases = {
+        "robust": dict(plant=dp.DeltaParams.table_v(torque_limit=12.0)),  # saturates
+        "payload": dict(delay_steps=1, substeps=2, disturbance_phase="shifted",
+                        disturbance_amplitude=(0.5, 0.3, 0.2), noise_deg=0.05),
+        "nominal": dict(),
+    }
+    for name, over in cases.items():
+        sc = make_scenario(name, waypoints=path, disturbance_window=(0.05, 0.25), **over)
+        g = gains_from_vectors(x)
+        run = sd.simulate_delta(g, sc, seeds, parallel=False)
+        out[f"{name}_theta"] = run.theta
+        out[f"{name}_tau"] = run.tau
+        out[f"{name}_div"] = run.div_step
+        if _jit.is_compiled():
+            par = sd.simulate_delta(g, sc, seeds, parallel=True)
+            out[f"{name}_parallel_bitwise"] = bool(
+                np.array_equal(par.theta, run.theta, equal_nan=True)
+                and np.array_equal(par.tau, run.tau, equal_nan=True)
+                and np.array_equal(par.div_step, run.div_step)
+            )
+        pvp = dp.stack_params([sc.plant] * x.shape[0], x.shape[0])
+        for k, v in run.tracking_metrics(pvp).items():
+            out[f"{name}_kernel_{k}"] = v
+        ev = evaluate_delta(g, [sc] * x.shape[0], seeds, spec=None)
+        out[f"{name}_cost"] = ev.cost
+        for k in ("rms_joint_deg", "rms_cartesian_mm", "max_cartesian_mm", "peak_torque_nm"):
+            out[f"{name}_{k}"] = ev.metrics[k]
+
+    def enc(v):
+        if isinstance(v, bool):
+            return v
+        return np.asarray(v, dtype=float).tolist()
+
+    json.dump({k: enc(v) for k, v in out.items()}, sys.stdout)
+    """
+)
+
+
+def _run(pure: bool) -> dict:
+    env = dict(os.environ)
+    env["PIDGYM_PURE_NUMPY"] = "1" if pure else "0"
+    res = subprocess.run(
+        [sys.executable, "-c", _SCRIPT], env=env, capture_output=True, text=True, timeout=600
+    )
+    assert res.returncode == 0, res.stderr[-4000:]
+    return json.loads(res.stdout)
+
+
+@pytest.fixture(scope="module")
+def outputs() -> tuple[dict, dict]:
+    return _run(pure=True), _run(pure=False)
+
+
+def _close(a: np.ndarray, b: np.ndarray, key: str) -> None:
+    """Same NaN pattern, and ``|a - b| <= 1e-10 (|b| + 1e-6 max|b|)`` elementwise.
+
+    The small floor (1e-6 of the array's scale) only matters for entries that cross zero
+    (a torque changing sign), where a purely relative test is meaningless.
+    """
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b), err_msg=key)
+    m = ~np.isnan(b)
+    if not m.any():
+        return
+    scale = float(np.max(np.abs(b[m])))
+    tol = 1e-10 * (np.abs(b[m]) + 1e-6 * scale)
+    err = np.abs(a[m] - b[m])
+    assert np.all(err <= tol), f"{key}: max |diff| {err.max():.3e} exceeds 1e-10 relative"
+
+
+def test_reference_is_pure_and_other_is_compiled(outputs):
+    pure, comp = outputs
+    assert pure["compiled"] is False
+    assert comp["compiled"] is True
+
+
+def test_compiled_equals_pure_numpy_reference(outputs):
+    pure, comp = outputs
+    keys = [k for k in pure if k != "compiled"]
+    assert set(keys) <= set(comp)
+    for key in keys:
+        _close(np.array(comp[key], dtype=float), np.array(pure[key], dtype=float), key)
+
+
+def test_episodes_include_divergence_saturation_and_full_rows(outputs):
+    pure, _ = outputs
+    assert np.all(np.array(pure["robust_div"]) == -1)
+    tau = np.array(pure["robust_tau"], dtype=float)
+    assert np.sum(np.abs(tau) == 12.0) > 100, "the torque limit must be hit (anti-windup path)"
+    for name in ("payload", "nominal"):
+        div = np.array(pure[f"{name}_div"], dtype=int)
+        assert div[3] >= 0, f"{name}: the aggressive row must diverge"
+        assert np.all(div[[0, 1, 2, 5]] == -1), f"{name}: tuned rows must not diverge"
+        theta = np.array(pure[f"{name}_theta"], dtype=float)
+        assert np.all(np.isnan(theta[3, div[3] :])) and np.all(np.isfinite(theta[3, : div[3]]))
+        assert np.all(np.isfinite(theta[[0, 1, 2, 4, 5]]))
+
+
+def test_parallel_kernel_is_bitwise_serial(outputs):
+    _, comp = outputs
+    for name in ("robust", "payload", "nominal"):
+        assert comp[f"{name}_parallel_bitwise"] is True, name
+
+
+def test_compiled_metrics_kernel_equals_numpy_metrics(outputs):
+    """``DeltaRun.tracking_metrics`` (one compiled pass) equals the task's numpy metrics."""
+    pure, comp = outputs
+    for name in ("robust", "payload", "nominal"):
+        for k in ("rms_joint_deg", "rms_cartesian_mm", "max_cartesian_mm", "peak_torque_nm"):
+            for src in (pure, comp):
+                a = np.array(src[f"{name}_kernel_{k}"], dtype=float)
+                b = np.array(src[f"{name}_{k}"], dtype=float)
+                _close(a, b, f"{name} {k}")
