@@ -13,6 +13,8 @@ reference the test suite compares the compiled path against (to 1e-10 relative).
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import os
 from collections.abc import Callable
 from typing import Any, TypeVar
@@ -25,6 +27,77 @@ try:  # numba is a runtime dependency, but keep the reference path usable withou
     import numba as _numba
 except ImportError:  # pragma: no cover - exercised only on broken installs
     _numba = None
+
+_PACKAGE_ROOT = os.path.dirname(os.path.abspath(__file__))
+KERNEL_SOURCES: tuple[str, ...] = ("_jit.py", "plants", "controllers", "sim")
+"""Files/directories (relative to the package) whose sources every cached kernel depends on."""
+
+
+@functools.lru_cache(maxsize=1)
+def kernel_source_stamp() -> bytes:
+    """SHA-256 over the contents of every ``.py`` file in :data:`KERNEL_SOURCES`.
+
+    numba's on-disk cache (``cache=True``) is validated only against the source file of the
+    function itself, so a kernel that calls (and inlines) a kernel of *another* module would
+    be loaded stale after that other module changed. pidgym adds this stamp to the cache
+    validation of its own kernels, so editing any kernel module recompiles every pidgym kernel
+    once, and a clean clone (CI) compiles once and then loads from the cache.
+    """
+    h = hashlib.sha256()
+    paths: list[str] = []
+    for entry in KERNEL_SOURCES:
+        full = os.path.join(_PACKAGE_ROOT, entry)
+        if os.path.isdir(full):
+            for dirpath, _, files in os.walk(full):
+                paths.extend(os.path.join(dirpath, f) for f in files if f.endswith(".py"))
+        elif os.path.isfile(full):
+            paths.append(full)
+    for path in sorted(paths):
+        h.update(os.path.relpath(path, _PACKAGE_ROOT).encode())
+        with open(path, "rb") as fh:
+            h.update(hashlib.sha256(fh.read()).digest())
+    return h.digest()
+
+
+def _install_dependency_aware_cache() -> bool:
+    """Make numba's cache locators include :func:`kernel_source_stamp` for pidgym sources.
+
+    Uses numba's (private) locator classes; if they are not where numba 0.57-0.68 keeps them,
+    nothing is changed and the default per-file validation applies.
+    """
+    try:
+        from numba.core import caching
+    except ImportError:  # pragma: no cover
+        return False
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    classes = getattr(impl, "_locator_classes", None)
+    if not isinstance(classes, list):  # pragma: no cover - numba layout changed
+        return False
+    if any(getattr(c, "_pidgym_stamp", False) for c in classes):
+        return True
+
+    def wrap(base: type) -> type:
+        def get_source_stamp(self):  # noqa: ANN001, ANN202
+            stamp = base.get_source_stamp(self)
+            py_file = os.path.abspath(getattr(self, "_py_file", "") or "")
+            if py_file.startswith(_PACKAGE_ROOT + os.sep):
+                return (stamp, kernel_source_stamp())
+            return stamp
+
+        return type(f"Pidgym{base.__name__}", (base,), {"get_source_stamp": get_source_stamp,
+                                                       "_pidgym_stamp": True})  # fmt: skip
+
+    try:
+        classes[:] = [wrap(c) if hasattr(c, "get_source_stamp") else c for c in classes]
+    except Exception:  # pragma: no cover - be conservative with a private API
+        return False
+    return True
+
+
+DEPENDENCY_AWARE_CACHE: bool = (
+    False if (PURE_NUMPY or _numba is None) else _install_dependency_aware_cache()
+)
+"""Whether the dependency-aware cache validation of :func:`kernel_source_stamp` is active."""
 
 
 def kernel(fn: F) -> F:

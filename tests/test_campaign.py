@@ -9,7 +9,6 @@ import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -64,7 +63,9 @@ def test_spec_parsing_and_errors(tmp_path):
     assert [r.run_id for r in spec.runs()][:2] == ["delta-monje/de/s0", "delta-monje/de/s1"]
     assert spec.with_seeds(5).seeds == (0, 1, 2, 3, 4)
     assert CampaignSpec.from_dict({**TINY, "seeds": [3, 9]}).seeds == (3, 9)
-    minimal = CampaignSpec.from_dict({"problems": ["delta-monje"], "optimizers": ["de"], "seeds": 1, "budget": 10})
+    minimal = CampaignSpec.from_dict(
+        {"problems": ["delta-monje"], "optimizers": ["de"], "seeds": 1, "budget": 10}
+    )
     assert minimal.heldout == 20 and minimal.max_iterations is None
     bad = [
         ({**TINY, "bugdet": 5}, "unknown key"),
@@ -108,14 +109,38 @@ def test_campaign_run_equals_tune_and_resume_redoes_nothing(tmp_path, capsys):
     recs = run_campaign(spec, tmp_path / "c", executor="inprocess", progress=False)
     assert [r["status"] for r in recs] == ["ok"] * 4
     # the same run through `pidgym tune` (CLI) is bit-identical
-    (tmp_path / "short.csv").write_text("t,x,y,z\n" + "\n".join(",".join(map(str, r)) for r in SHORT_PATH))
+    (tmp_path / "short.csv").write_text(
+        "t,x,y,z\n" + "\n".join(",".join(map(str, r)) for r in SHORT_PATH)
+    )
     one = RunSpec(**{**recs[3]["spec"]})
     tuned = run_tuning(one, tmp_path / "tune")
     assert deterministic_view(tuned) == deterministic_view(recs[3])
-    assert main(["tune", "delta-monje", "--optimizer", "pso", "--seed", "1", "--budget", "60",
-                 "--heldout", "2", "--config", "pop_size=10", "--problem-option", "constraints=deb",
-                 "--problem-option", f"waypoints={tmp_path / 'short.csv'}", "--out", str(tmp_path / "cli"),
-                 "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "tune",
+                "delta-monje",
+                "--optimizer",
+                "pso",
+                "--seed",
+                "1",
+                "--budget",
+                "60",
+                "--heldout",
+                "2",
+                "--config",
+                "pop_size=10",
+                "--problem-option",
+                "constraints=deb",
+                "--problem-option",
+                f"waypoints={tmp_path / 'short.csv'}",
+                "--out",
+                str(tmp_path / "cli"),
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     cli = json.loads((tmp_path / "cli" / "best.json").read_text())
     for key in ("best_x", "best_cost", "history", "n_evals", "n_iters"):
         assert cli[key] == recs[3][key]
@@ -129,7 +154,9 @@ def test_campaign_run_equals_tune_and_resume_redoes_nothing(tmp_path, capsys):
     more = run_campaign(spec.with_seeds(3), tmp_path / "c", executor="inprocess", progress=False)
     assert len(more) == 6 and len(RunStore(tmp_path / "c").records()) == 6
     with pytest.raises(ConfigError, match="different campaign"):
-        run_campaign(CampaignSpec.from_dict({**TINY, "budget": 70}), tmp_path / "c", executor="inprocess")
+        run_campaign(
+            CampaignSpec.from_dict({**TINY, "budget": 70}), tmp_path / "c", executor="inprocess"
+        )
     # summary.csv mirrors runs.jsonl
     rows = list(csv.DictReader(open(tmp_path / "c" / "summary.csv")))
     assert sorted(r["run_id"] for r in rows) == sorted(r["run_id"] for r in more)
@@ -157,8 +184,10 @@ class _Flaky(DeltaMonjeProblem):
     def make_fitness(self, noise_seed):
         f = super().make_fitness(noise_seed)
         if noise_seed == self.fail:
+
             def boom(X):
                 raise RuntimeError("simulated failure")
+
             return boom
         return f
 
@@ -170,11 +199,17 @@ def test_failing_run_is_recorded_and_campaign_goes_on(tmp_path):
     from pidgym.tuning.runner import tuning_noise_seed
 
     opts = {"constraints": "deb", "waypoints": SHORT_PATH, "fail_noise_seed": tuning_noise_seed(1)}
-    spec = CampaignSpec.from_dict({**TINY, "problems": ["test-flaky"], "problem_options": {"test-flaky": opts}})
+    spec = CampaignSpec.from_dict(
+        {**TINY, "problems": ["test-flaky"], "problem_options": {"test-flaky": opts}}
+    )
     recs = run_campaign(spec, tmp_path / "f", executor="inprocess", progress=False)
     status = {r["run_id"]: r["status"] for r in recs}
-    assert status == {"test-flaky/de/s0": "ok", "test-flaky/de/s1": "error",
-                      "test-flaky/pso/s0": "ok", "test-flaky/pso/s1": "error"}
+    assert status == {
+        "test-flaky/de/s0": "ok",
+        "test-flaky/de/s1": "error",
+        "test-flaky/pso/s0": "ok",
+        "test-flaky/pso/s1": "error",
+    }
     err = next(r for r in recs if r["status"] == "error")
     assert "simulated failure" in err["error"] and "Traceback" in err["traceback"]
     # a plain re-run keeps the error records; --retry-errors replaces them (no duplicates)
@@ -202,29 +237,66 @@ def test_truncated_record_line_is_repaired_and_redone(tmp_path):
 # ------------------------------------------------------------------------------ SIGKILL
 def test_sigkill_of_a_running_campaign_then_resume_equals_uninterrupted(tmp_path):
     spec_path = tmp_path / "kill.toml"
-    spec_path.write_text(TINY_TOML.replace("seeds = 2", "seeds = 3").replace("budget = 60", "budget = 600\ncheckpoint_every = 1"))
+    spec_path.write_text(
+        TINY_TOML.replace("seeds = 2", "seeds = 3").replace(
+            "budget = 60", "budget = 600\ncheckpoint_every = 1"
+        )
+    )
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "pidgym", "campaign", str(spec_path), "--out", str(out),
-           "--executor", "process", "--workers", "2", "--no-progress"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, start_new_session=True,
-                            env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    cmd = [
+        sys.executable,
+        "-m",
+        "pidgym",
+        "campaign",
+        str(spec_path),
+        "--out",
+        str(out),
+        "--executor",
+        "process",
+        "--workers",
+        "2",
+        "--no-progress",
+    ]
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        start_new_session=True,
+        env={**os.environ, "PYTHONUNBUFFERED": "1"},
+    )
     runs = out / "runs.jsonl"
     t0 = time.time()
     while proc.poll() is None and time.time() - t0 < 120:
         if runs.exists() and len(runs.read_text().splitlines()) >= 1:
             break
         time.sleep(0.05)
-    assert proc.poll() is None, f"campaign finished or failed before the kill: {proc.stderr.read()!r}"
+    assert proc.poll() is None, (
+        f"campaign finished or failed before the kill: {proc.stderr.read()!r}"
+    )
     os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers
     proc.wait()
     n_before = len(RunStore(out).records())
     assert 1 <= n_before < 6
-    assert main(["campaign", str(spec_path), "--out", str(out), "--executor", "inprocess", "--no-progress"]) == 0
+    assert (
+        main(
+            [
+                "campaign",
+                str(spec_path),
+                "--out",
+                str(out),
+                "--executor",
+                "inprocess",
+                "--no-progress",
+            ]
+        )
+        == 0
+    )
     resumed = RunStore(out).records()
     ids = [r["run_id"] for r in resumed]
     assert len(ids) == 6 == len(set(ids))  # nothing lost, nothing duplicated
-    straight = run_campaign(CampaignSpec.load(spec_path), tmp_path / "straight", executor="inprocess",
-                            progress=False)
+    straight = run_campaign(
+        CampaignSpec.load(spec_path), tmp_path / "straight", executor="inprocess", progress=False
+    )
     assert views(resumed) == views(straight)
     assert any(r["timing"]["resumed"] for r in resumed), "no run was interrupted mid-way"
 
@@ -249,7 +321,20 @@ def test_cli_campaign_list_and_bad_executor_args(tmp_path, capsys):
     assert "delta-paper" in capsys.readouterr().out
     p = tmp_path / "tiny.toml"
     p.write_text(TINY_TOML)
-    assert main(["campaign", str(p), "--out", str(tmp_path / "x"), "--executor", "inprocess",
-                 "--address", "auto"]) == 2
+    assert (
+        main(
+            [
+                "campaign",
+                str(p),
+                "--out",
+                str(tmp_path / "x"),
+                "--executor",
+                "inprocess",
+                "--address",
+                "auto",
+            ]
+        )
+        == 2
+    )
     assert main(["campaign", "no-such-spec", "--out", str(tmp_path / "y")]) == 2
     _ = np  # numpy imported for helpers

@@ -24,8 +24,11 @@ def test_holm_matches_hand_computation():
 
 
 def test_friedman_ranks_and_pairwise_choice_of_test():
-    blocks = {"a": {s: 1.0 + s for s in range(6)}, "b": {s: 2.0 + s for s in range(6)},
-              "c": {s: 3.0 + s for s in range(6)}}
+    blocks = {
+        "a": {s: 1.0 + s for s in range(6)},
+        "b": {s: 2.0 + s for s in range(6)},
+        "c": {s: 3.0 + s for s in range(6)},
+    }
     fr = stats.friedman(blocks)
     assert fr["average_ranks"] == {"a": 1.0, "b": 2.0, "c": 3.0}
     assert fr["n_blocks"] == 6 and fr["pvalue"] < 0.01
@@ -51,30 +54,47 @@ def test_step_curve_and_band():
 
 
 def test_report_on_a_tiny_campaign(tmp_path):
-    spec = CampaignSpec.from_dict({
-        "name": "tiny-report",
-        "problems": ["delta-monje"],
-        "optimizers": ["de", "pso", "ga"],
-        "seeds": 3,
-        "budget": 50,
-        "heldout": 2,
-        "config": {"de": {"pop_size": 10}, "pso": {"pop_size": 10}, "ga": {"pop_size": 10}},
-        "problem_options": {"delta-monje": {"constraints": "deb", "waypoints": SHORT_PATH}},
-        "claim": {"winner": "de", "over": ["pso", "ga"], "source": "test claim"},
-    })
+    spec = CampaignSpec.from_dict(
+        {
+            "name": "tiny-report",
+            "problems": ["delta-monje"],
+            "optimizers": ["de", "pso", "ga"],
+            "seeds": 3,
+            "budget": 50,
+            "heldout": 2,
+            "config": {"de": {"pop_size": 10}, "pso": {"pop_size": 10}, "ga": {"pop_size": 10}},
+            "problem_options": {"delta-monje": {"constraints": "deb", "waypoints": SHORT_PATH}},
+            "claim": {"winner": "de", "over": ["pso", "ga"], "source": "test claim"},
+        }
+    )
     out = tmp_path / "c"
     run_campaign(spec, out, executor="inprocess", progress=False)
     assert main(["report", str(out)]) == 0
     md = (out / "report.md").read_text()
-    for text in ("# Campaign report: tiny-report", "## delta-monje", "Average ranks, tuning cost",
-                 "Friedman", "Holm p", "Claim check", "Best gains", "success", "evaluations median",
-                 "held-out median", "Tracking errors"):
+    for text in (
+        "# Campaign report: tiny-report",
+        "## delta-monje",
+        "Average ranks, tuning cost",
+        "Friedman",
+        "Holm p",
+        "Claim check",
+        "Best gains",
+        "success",
+        "evaluations median",
+        "held-out median",
+        "Tracking errors",
+    ):
         assert text in md, text
     figs = {p.name for p in (out / "figures").iterdir()}
-    for name in ("delta-monje_convergence_evals.png", "delta-monje_convergence_iters.png",
-                 "delta-monje_final_boxes.png", "delta-monje_best_fig6_bode.png",
-                 "delta-monje_best_fig7_T.png", "delta-monje_best_fig8_S.png",
-                 "delta-monje_best_joint_errors.png"):
+    for name in (
+        "delta-monje_convergence_evals.png",
+        "delta-monje_convergence_iters.png",
+        "delta-monje_final_boxes.png",
+        "delta-monje_best_fig6_bode.png",
+        "delta-monje_best_fig7_T.png",
+        "delta-monje_best_fig8_S.png",
+        "delta-monje_best_joint_errors.png",
+    ):
         assert name in figs and (out / "figures" / name).stat().st_size > 5000
         assert f"figures/{name}" in md
     rep = json.loads((out / "report.json").read_text())

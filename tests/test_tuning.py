@@ -32,7 +32,13 @@ def fast_monje(**kw):
 
 def test_registry_lists_all_problems_and_rejects_unknown():
     names = available_problems()
-    for n in ("delta-monje", "delta-tracking", "exo-fitness", "exo-fitness-both", "exo-fitness-paper"):
+    for n in (
+        "delta-monje",
+        "delta-tracking",
+        "exo-fitness",
+        "exo-fitness-both",
+        "exo-fitness-paper",
+    ):
         assert n in names
     with pytest.raises(UnknownNameError, match="did you mean 'delta-monje'"):
         make_problem("delta-monj")
@@ -119,8 +125,13 @@ def test_parse_options_types():
 
 def _spec(**kw) -> RunSpec:
     base = dict(
-        problem="delta-monje", optimizer="de", seed=3, budget=120, config={"pop_size": 10},
-        problem_options={"constraints": "deb", "waypoints": SHORT_PATH}, heldout=3,
+        problem="delta-monje",
+        optimizer="de",
+        seed=3,
+        budget=120,
+        config={"pop_size": 10},
+        problem_options={"constraints": "deb", "waypoints": SHORT_PATH},
+        heldout=3,
     )
     base.update(kw)
     return RunSpec(**base)
@@ -162,14 +173,43 @@ def test_same_seed_same_result_other_seed_other_result(tmp_path):
 
 
 def test_tune_cli_and_errors(tmp_path, capsys):
-    args = ["tune", "delta-monje", "--optimizer", "pso", "--budget", "60", "--seed", "1",
-            "--config", "pop_size=10", "--problem-option", "constraints=deb",
-            "--heldout", "1", "--out", str(tmp_path / "t"), "--no-progress"]
+    args = [
+        "tune",
+        "delta-monje",
+        "--optimizer",
+        "pso",
+        "--budget",
+        "60",
+        "--seed",
+        "1",
+        "--config",
+        "pop_size=10",
+        "--problem-option",
+        "constraints=deb",
+        "--heldout",
+        "1",
+        "--out",
+        str(tmp_path / "t"),
+        "--no-progress",
+    ]
     assert main(args + ["--problem-option", f"waypoints={_csv_path(tmp_path)}"]) == 0
     out = capsys.readouterr().out
     assert "delta-monje/pso/s1" in out and "held-out" in out
-    assert main(["tune", "delta-monje", "--optimizer", "pso", "--config", "popsize=10",
-                 "--out", str(tmp_path / "u")]) == 2
+    assert (
+        main(
+            [
+                "tune",
+                "delta-monje",
+                "--optimizer",
+                "pso",
+                "--config",
+                "popsize=10",
+                "--out",
+                str(tmp_path / "u"),
+            ]
+        )
+        == 2
+    )
     assert "did you mean 'pop_size'" in capsys.readouterr().err
     assert main(["tune", "no-such", "--optimizer", "pso", "--out", str(tmp_path / "v")]) == 2
 
@@ -183,13 +223,30 @@ def _csv_path(tmp_path: Path) -> Path:
 def test_tune_resume_after_sigkill_equals_uninterrupted(tmp_path):
     """Kill ``pidgym tune`` mid-run, resume it, compare with an uninterrupted run."""
     wp = _csv_path(tmp_path)
-    common = ["delta-monje", "--optimizer", "pso", "--budget", "4000", "--seed", "2",
-              "--problem-option", f"constraints=deb,waypoints={wp}", "--heldout", "2",
-              "--checkpoint-every", "1", "--no-progress"]
+    common = [
+        "delta-monje",
+        "--optimizer",
+        "pso",
+        "--budget",
+        "4000",
+        "--seed",
+        "2",
+        "--problem-option",
+        f"constraints=deb,waypoints={wp}",
+        "--heldout",
+        "2",
+        "--checkpoint-every",
+        "1",
+        "--no-progress",
+    ]
     out = tmp_path / "killed"
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
-    proc = subprocess.Popen([sys.executable, "-m", "pidgym", "tune", *common, "--out", str(out)],
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "pidgym", "tune", *common, "--out", str(out)],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     ckpt = out / "checkpoint.npz"
     t0 = time.time()
     while not ckpt.exists() and proc.poll() is None and time.time() - t0 < 60:

@@ -22,14 +22,35 @@ from pidgym.tuning.executors import EXECUTORS
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Flags of ``pidgym campaign``."""
     p.add_argument("spec", nargs="?", metavar="SPEC", help="TOML spec file or shipped spec name")
-    p.add_argument("--out", type=Path, default=None, metavar="DIR",
-                   help="campaign folder (default results/campaigns/<spec name>)")
-    p.add_argument("--seeds", type=int, default=None, metavar="N", help="use seeds 0..N-1 instead of the spec's")
-    p.add_argument("--executor", choices=EXECUTORS, default="process",
-                   help="where runs execute (default process: a local pool)")
-    p.add_argument("--workers", type=int, default=None, metavar="N", help="parallel runs (default: all cores)")
-    p.add_argument("--address", default=None, metavar="ADDR",
-                   help="Ray cluster address (e.g. auto or ray://host:10001); ray executor only")
+    p.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="campaign folder (default results/campaigns/<spec name>)",
+    )
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        metavar="N",
+        help="use seeds 0..N-1 instead of the spec's",
+    )
+    p.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="process",
+        help="where runs execute (default process: a local pool)",
+    )
+    p.add_argument(
+        "--workers", type=int, default=None, metavar="N", help="parallel runs (default: all cores)"
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="Ray cluster address (e.g. auto or ray://host:10001); ray executor only",
+    )
     p.add_argument("--retry-errors", action="store_true", help="re-run runs recorded with an error")
     p.add_argument("--report", action="store_true", help="write DIR/report.md when done")
     p.add_argument("--list", action="store_true", help="list the shipped specs and exit")
@@ -50,13 +71,22 @@ def run(args: argparse.Namespace) -> int:
         spec = spec.with_seeds(args.seeds)
     out = args.out or Path("results/campaigns") / spec.name
     n = len(spec.runs())
-    print(f"campaign {spec.name!r}: {len(spec.problems)} problem(s) x {len(spec.optimizers)} optimizer(s) x "
-          f"{len(spec.seeds)} seed(s)" + (f" x {len(spec.scenarios)} scenario(s)" if spec.scenarios else "")
-          + f" = {n} runs -> {out} (executor {args.executor})")
+    print(
+        f"campaign {spec.name!r}: {len(spec.problems)} problem(s) x "
+        f"{len(spec.optimizers)} optimizer(s) x "
+        f"{len(spec.seeds)} seed(s)"
+        + (f" x {len(spec.scenarios)} scenario(s)" if spec.scenarios else "")
+        + f" = {n} runs -> {out} (executor {args.executor})"
+    )
     t0 = time.perf_counter()
     records = run_campaign(
-        spec, out, executor=args.executor, workers=args.workers, address=args.address,
-        progress=False if args.no_progress else None, retry_errors=args.retry_errors,
+        spec,
+        out,
+        executor=args.executor,
+        workers=args.workers,
+        address=args.address,
+        progress=False if args.no_progress else None,
+        retry_errors=args.retry_errors,
     )
     dt = time.perf_counter() - t0
     ok = [r for r in records if r.get("status") == "ok"]

@@ -14,8 +14,14 @@ from pidgym.tuning.report import write_report
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Flags of ``pidgym report``."""
     p.add_argument("dir", type=Path, metavar="DIR", help="campaign folder (holds runs.jsonl)")
-    p.add_argument("--success-tol", type=float, default=None, metavar="F",
-                   help="success = feasible and within F (relative) of the best cost (default: the spec's, 0.05)")
+    p.add_argument(
+        "--success-tol",
+        type=float,
+        default=None,
+        metavar="F",
+        help="success = feasible and within F (relative) of the best cost "
+        "(default: the spec's, 0.05)",
+    )
     p.add_argument("--no-figures", action="store_true", help="tables and statistics only")
 
 

@@ -21,22 +21,59 @@ from pidgym.tuning.runner import DEFAULT_HELDOUT, RunSpec, run_tuning
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Flags of ``pidgym tune``."""
-    p.add_argument("problem", metavar="PROBLEM", help=f"tuning problem: {', '.join(available_problems())}")
-    p.add_argument("--optimizer", required=True, metavar="NAME",
-                   help="registered optimiser (pso, de, psode, ga, bas, ibas, or a plug-in)")
-    p.add_argument("--budget", type=int, default=2500, metavar="N",
-                   help="maximum fitness evaluations (default 2500)")
-    p.add_argument("--max-iterations", type=int, default=None, metavar="N",
-                   help="maximum iterations; iteration 1 is the initial population")
+    p.add_argument(
+        "problem", metavar="PROBLEM", help=f"tuning problem: {', '.join(available_problems())}"
+    )
+    p.add_argument(
+        "--optimizer",
+        required=True,
+        metavar="NAME",
+        help="registered optimiser (pso, de, psode, ga, bas, ibas, or a plug-in)",
+    )
+    p.add_argument(
+        "--budget",
+        type=int,
+        default=2500,
+        metavar="N",
+        help="maximum fitness evaluations (default 2500)",
+    )
+    p.add_argument(
+        "--max-iterations",
+        type=int,
+        default=None,
+        metavar="N",
+        help="maximum iterations; iteration 1 is the initial population",
+    )
     p.add_argument("--seed", type=int, default=0, metavar="S", help="run seed (default 0)")
-    p.add_argument("--config", action="append", default=None, metavar="k=v,...",
-                   help="optimiser config overrides, e.g. pop_size=30,c1=1.5 (repeatable)")
-    p.add_argument("--problem-option", action="append", default=None, metavar="k=v,...",
-                   help="problem options, e.g. constraints=deb,ms_max_db=6 (repeatable)")
-    p.add_argument("--heldout", type=int, default=DEFAULT_HELDOUT, metavar="N",
-                   help=f"unseen noise seeds/scenario draws to re-score the best on (default {DEFAULT_HELDOUT})")
-    p.add_argument("--checkpoint-every", type=int, default=5, metavar="N",
-                   help="iterations between checkpoints (default 5)")
+    p.add_argument(
+        "--config",
+        action="append",
+        default=None,
+        metavar="k=v,...",
+        help="optimiser config overrides, e.g. pop_size=30,c1=1.5 (repeatable)",
+    )
+    p.add_argument(
+        "--problem-option",
+        action="append",
+        default=None,
+        metavar="k=v,...",
+        help="problem options, e.g. constraints=deb,ms_max_db=6 (repeatable)",
+    )
+    p.add_argument(
+        "--heldout",
+        type=int,
+        default=DEFAULT_HELDOUT,
+        metavar="N",
+        help="unseen noise seeds/scenario draws to re-score the best on "
+        f"(default {DEFAULT_HELDOUT})",
+    )
+    p.add_argument(
+        "--checkpoint-every",
+        type=int,
+        default=5,
+        metavar="N",
+        help="iterations between checkpoints (default 5)",
+    )
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="result folder")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run in DIR")
     p.add_argument("--force", action="store_true", help="overwrite a finished run in DIR")
@@ -63,18 +100,27 @@ def run(args: argparse.Namespace) -> int:
     """``pidgym tune``."""
     spec = spec_from_args(args)
     rec = run_tuning(
-        spec, args.out, resume=args.resume, force=args.force,
+        spec,
+        args.out,
+        resume=args.resume,
+        force=args.force,
         progress=False if args.no_progress else None,
     )
-    print(f"{spec.run_id}: {rec['n_evals']} evaluations, {rec['n_iters']} iterations "
-          f"(stopped: {', '.join(rec['stop_reasons']) or '-'})")
+    print(
+        f"{spec.run_id}: {rec['n_evals']} evaluations, {rec['n_iters']} iterations "
+        f"(stopped: {', '.join(rec['stop_reasons']) or '-'})"
+    )
     print(table(["gain", "value"], [[k, v] for k, v in rec["best_gains"].items()]))
-    print(f"tuning cost ({rec['cost_label']}): {fmt(rec['best_cost'], 6)}; "
-          f"violation {fmt(rec['best_violation'])}; feasible {rec['feasible']}")
+    print(
+        f"tuning cost ({rec['cost_label']}): {fmt(rec['best_cost'], 6)}; "
+        f"violation {fmt(rec['best_violation'])}; feasible {rec['feasible']}"
+    )
     ho = rec["heldout"]
     if ho.get("n"):
-        print(f"held-out ({rec['heldout_label']}, {ho['n']} {ho.get('kind', 'draws')}): "
-              f"median {fmt(ho['median'])}, IQR {fmt(ho['iqr'])}, mean {fmt(ho['mean'])}, "
-              f"max {fmt(ho['max'])}, diverged {ho.get('diverged', 0)}")
+        print(
+            f"held-out ({rec['heldout_label']}, {ho['n']} {ho.get('kind', 'draws')}): "
+            f"median {fmt(ho['median'])}, IQR {fmt(ho['iqr'])}, mean {fmt(ho['mean'])}, "
+            f"max {fmt(ho['max'])}, diverged {ho.get('diverged', 0)}"
+        )
     print(f"wrote {args.out / 'best.json'}, {args.out / 'history.csv'}, {args.out / 'config.json'}")
     return 0

@@ -1,5 +1,6 @@
 """Batched metrics of simulated episodes (batch leads; undefined values are NaN + a reason)."""
 
+from pidgym.metrics import tracking
 from pidgym.metrics.step import (
     StepMetrics,
     mae,
@@ -11,6 +12,7 @@ from pidgym.metrics.step import (
 )
 
 __all__ = [
+    "tracking",
     "StepMetrics",
     "mae",
     "max_error",

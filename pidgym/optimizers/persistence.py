@@ -18,7 +18,6 @@ import dataclasses
 import io
 import json
 import os
-import tempfile
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -26,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from pidgym.errors import ConfigError
+from pidgym.jsonio import atomic_write_bytes
 from pidgym.optimizers.config import OptimizerConfig
 
 STATE_FORMAT = "pidgym-optimizer-state"
@@ -36,27 +36,14 @@ def write_state_file(
     path: str | os.PathLike[str], meta: dict[str, Any], arrays: dict[str, np.ndarray]
 ) -> Path:
     """Write ``meta`` (JSON) and ``arrays`` to ``path`` atomically (temporary file + rename)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            with zipfile.ZipFile(fh, "w", compression=zipfile.ZIP_STORED) as zf:
-                zf.writestr("meta.json", json.dumps(meta, indent=1, allow_nan=False))
-                for key, arr in arrays.items():
-                    buf = io.BytesIO()
-                    np.lib.format.write_array(buf, np.asarray(arr), allow_pickle=False)
-                    zf.writestr(f"{key}.npy", buf.getvalue())
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return path
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_STORED) as zf:
+        zf.writestr("meta.json", json.dumps(meta, indent=1, allow_nan=False))
+        for key, arr in arrays.items():
+            item = io.BytesIO()
+            np.lib.format.write_array(item, np.asarray(arr), allow_pickle=False)
+            zf.writestr(f"{key}.npy", item.getvalue())
+    return atomic_write_bytes(path, buf.getvalue())
 
 
 def read_state_file(path: str | os.PathLike[str]) -> tuple[dict[str, Any], dict[str, np.ndarray]]:

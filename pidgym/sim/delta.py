@@ -4,6 +4,15 @@ One call simulates a whole batch of gain sets (and, per row, plant/model paramet
 disturbance amplitudes) over one shared joint reference. The loop is a :func:`pidgym._jit.kernel`,
 so it runs compiled; with ``PIDGYM_PURE_NUMPY=1`` the same source runs as plain numpy.
 
+Structure (issue 5): :func:`simulate_row_k` runs one row through all samples with its state in
+scalars, calling the scalar row helpers of :mod:`pidgym.plants.delta` (the one implementation
+of the physics, also behind the batched plant kernels) and
+:func:`pidgym.controllers.pid.pid_joint_step_k`; nothing is allocated inside the time loop.
+:func:`simulate_k` is a thin loop over the rows, :func:`simulate_parallel_k` the same loop
+spread over the numba threads (``prange``); both give identical results. The disturbance
+sines, shared by all rows, are tabulated once per call (:func:`disturbance_table_k`).
+:func:`tracking_metrics_k` computes every tracking metric of a batch in one compiled pass.
+
 Loop, per control sample ``k`` (time ``t_k = k·ts``), paper eqs. 18-22:
 
 1. measure ``θm = θ + n_k`` (noise ``n_k`` pre-drawn per row from a seeded Generator);
@@ -18,8 +27,8 @@ Loop, per control sample ``k`` (time ``t_k = k·ts``), paper eqs. 18-22:
    with ``delay_steps = 1`` the torque computed at ``k`` is applied over ``[t_{k+1}, t_{k+2}]``.
 
 Divergence: a row whose joint error exceeds ``threshold`` rad, or whose state is no longer
-finite, is stopped at that sample: its logs after it are NaN, ``div_step`` records the sample,
-and its state is parked on the reference so no NaN/overflow propagates in the batch.
+finite, is stopped at that sample: its logs from that sample on are NaN and ``div_step``
+records the sample. Rows are independent, so a diverging row never affects the others.
 """
 
 from __future__ import annotations
@@ -598,11 +607,12 @@ def draw_noise(
     return out
 
 
-PARALLEL_MIN_ROWS = 4
+PARALLEL_MIN_ROWS = 2
 """Batches of at least this many rows use :func:`simulate_parallel_k` (all numba threads) when
-``simulate_delta(parallel=None)``; smaller ones run on one thread (measured in
-docs/performance.md: below that the thread start-up and the imbalance of 2-3 rows over two
-cores do not pay)."""
+``simulate_delta(parallel=None)``. A row costs milliseconds, the thread hand-off microseconds,
+so two rows already pay (docs/performance.md). numba splits the rows into one contiguous
+block per thread; rows that diverge early finish early, so a batch whose diverging rows are
+clustered is less balanced (optimiser populations are not sorted, so this is rare)."""
 
 _PARALLEL_LOCK = threading.Lock()
 

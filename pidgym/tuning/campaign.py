@@ -93,7 +93,8 @@ class CampaignSpec:
         unknown = sorted(set(d) - set(REQUIRED_KEYS) - set(OPTIONAL_KEYS))
         if unknown:
             raise ConfigError(
-                f"{source}: unknown key(s) {unknown}; valid keys: {list(REQUIRED_KEYS + OPTIONAL_KEYS)}"
+                f"{source}: unknown key(s) {unknown}; "
+                f"valid keys: {list(REQUIRED_KEYS + OPTIONAL_KEYS)}"
             )
         missing = [k for k in REQUIRED_KEYS if k not in d]
         if missing:
@@ -120,10 +121,16 @@ class CampaignSpec:
         seeds = _parse_seeds(d["seeds"], source)
         budget = d["budget"]
         if isinstance(budget, bool) or not isinstance(budget, int) or budget < 1:
-            raise ConfigError(f"{source}: budget must be a positive integer (evaluations), got {budget!r}")
+            raise ConfigError(
+                f"{source}: budget must be a positive integer (evaluations), got {budget!r}"
+            )
         max_it = d.get("max_iterations")
-        if max_it is not None and (isinstance(max_it, bool) or not isinstance(max_it, int) or max_it < 1):
-            raise ConfigError(f"{source}: max_iterations must be a positive integer, got {max_it!r}")
+        if max_it is not None and (
+            isinstance(max_it, bool) or not isinstance(max_it, int) or max_it < 1
+        ):
+            raise ConfigError(
+                f"{source}: max_iterations must be a positive integer, got {max_it!r}"
+            )
         heldout = d.get("heldout", DEFAULT_HELDOUT)
         if isinstance(heldout, bool) or not isinstance(heldout, int) or heldout < 0:
             raise ConfigError(f"{source}: heldout must be a non-negative integer, got {heldout!r}")
@@ -139,24 +146,38 @@ class CampaignSpec:
         config = _tables(d.get("config", {}), "config", source)
         for o in config:
             if o not in optimizers:
-                raise ConfigError(f"{source}: [config.{o}] names an optimizer not in optimizers {list(optimizers)}")
+                raise ConfigError(
+                    f"{source}: [config.{o}] names an optimizer not in "
+                    f"optimizers {list(optimizers)}"
+                )
         popts = _tables(d.get("problem_options", {}), "problem_options", source)
         for p in popts:
             if p not in problems:
                 raise ConfigError(
-                    f"{source}: [problem_options.{p}] names a problem not in problems {list(problems)}"
+                    f"{source}: [problem_options.{p}] names a problem not in "
+                    f"problems {list(problems)}"
                 )
             if scenarios is not None and "scenario" in popts[p]:
-                raise ConfigError(f"{source}: give the scenario either in scenarios or in [problem_options.{p}]")
+                raise ConfigError(
+                    f"{source}: give the scenario either in scenarios or in [problem_options.{p}]"
+                )
         tol = d.get("success_tolerance", 0.05)
         if isinstance(tol, bool) or not isinstance(tol, int | float) or tol < 0:
             raise ConfigError(f"{source}: success_tolerance must be a number >= 0, got {tol!r}")
         claim = d.get("claim")
         if claim is not None:
-            if not isinstance(claim, dict) or set(claim) - {"winner", "over", "source"} or "winner" not in claim:
-                raise ConfigError(f"{source}: [claim] needs winner (and optionally over, source), got {claim!r}")
+            if (
+                not isinstance(claim, dict)
+                or set(claim) - {"winner", "over", "source"}
+                or "winner" not in claim
+            ):
+                raise ConfigError(
+                    f"{source}: [claim] needs winner (and optionally over, source), got {claim!r}"
+                )
             if claim["winner"] not in optimizers:
-                raise ConfigError(f"{source}: claim winner {claim['winner']!r} is not in optimizers")
+                raise ConfigError(
+                    f"{source}: claim winner {claim['winner']!r} is not in optimizers"
+                )
         for key in ("name", "description"):
             if key in d and not isinstance(d[key], str):
                 raise ConfigError(f"{source}: {key} must be a string")
@@ -194,7 +215,9 @@ class CampaignSpec:
 
     def with_seeds(self, seeds: int | Sequence[int]) -> CampaignSpec:
         """The same spec with seeds ``0..N-1`` (int) or the given list."""
-        return replace(self, seeds=_parse_seeds(seeds if isinstance(seeds, int) else list(seeds), "--seeds"))
+        return replace(
+            self, seeds=_parse_seeds(seeds if isinstance(seeds, int) else list(seeds), "--seeds")
+        )
 
     def validate_runs(self) -> None:
         """Build each (problem, optimizer) pair once so bad configs fail before any run."""
@@ -265,11 +288,17 @@ def _parse_seeds(v: Any, source: str) -> tuple[int, ...]:
         if v < 1:
             raise ConfigError(f"{source}: seeds must be >= 1, got {v}")
         return tuple(range(v))
-    if isinstance(v, list) and v and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in v):
+    if (
+        isinstance(v, list)
+        and v
+        and all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in v)
+    ):
         if len(set(v)) != len(v):
             raise ConfigError(f"{source}: seeds has duplicates: {v}")
         return tuple(int(s) for s in v)
-    raise ConfigError(f"{source}: seeds must be a count or a non-empty list of integers >= 0, got {v!r}")
+    raise ConfigError(
+        f"{source}: seeds must be a count or a non-empty list of integers >= 0, got {v!r}"
+    )
 
 
 def _tables(v: Any, key: str, source: str) -> dict[str, dict[str, Any]]:
@@ -301,7 +330,10 @@ def resolve_spec(path_or_name: str | os.PathLike[str]) -> Path:
     name = p.name[:-5] if p.name.endswith(".toml") else p.name
     if name in shipped and not p.parent.name:
         return shipped[name]
-    raise ConfigError(f"no campaign spec {str(path_or_name)!r}: not a file and not one of the shipped specs {list(shipped)}")
+    raise ConfigError(
+        f"no campaign spec {str(path_or_name)!r}: not a file and not one of the shipped "
+        f"specs {list(shipped)}"
+    )
 
 
 # ------------------------------------------------------------------------ running
@@ -377,7 +409,9 @@ def run_campaign(
 
         bar = tqdm(total=len(runs), initial=len(runs) - len(tasks), unit="run", desc=spec.name)
     try:
-        for _, rec in execute(_run_task, tasks, executor=executor, workers=workers, address=address):
+        for _, rec in execute(
+            _run_task, tasks, executor=executor, workers=workers, address=address
+        ):
             store.append(rec)
             if bar is not None:
                 bar.update(1)

@@ -277,7 +277,11 @@ class _DeltaBase(TuningProblem):
         from pidgym.envs.delta_task import evaluate_delta
 
         return evaluate_delta(
-            self.gains(X), contexts, np.asarray(seeds), self.cost_name, self.spec if frequency else None
+            self.gains(X),
+            contexts,
+            np.asarray(seeds),
+            self.cost_name,
+            self.spec if frequency else None,
         )
 
     cost_name = "rms_joint_deg"
@@ -314,7 +318,9 @@ class _DeltaBase(TuningProblem):
         ho["diverged"] = int(batch.diverged[1:].sum())
         if n:
             rms = batch.metrics["rms_joint_deg"][1:]
-            ho["rms_joint_deg_median"] = np.nanmedian(rms, axis=0).tolist() if np.isfinite(rms).any() else None
+            ho["rms_joint_deg_median"] = (
+                np.nanmedian(rms, axis=0).tolist() if np.isfinite(rms).any() else None
+            )
             cart = batch.metrics["rms_cartesian_mm"][1:]
             ho["rms_cartesian_mm_median"] = (
                 np.nanmedian(cart, axis=0).tolist() if np.isfinite(cart).any() else None
@@ -360,7 +366,9 @@ class DeltaMonjeProblem(_DeltaBase):
             scenario=scenario, tf=tf, measure=measure, waypoints=waypoints, ms_max_db=ms_max_db
         )
         if constraints not in ("resample", "deb"):
-            raise ConfigError(f"delta-monje: constraints must be 'resample' or 'deb', got {constraints!r}")
+            raise ConfigError(
+                f"delta-monje: constraints must be 'resample' or 'deb', got {constraints!r}"
+            )
         self.mode = constraints
         self.options.update(constraints=constraints, max_resample=int(max_resample))
         if constraints == "resample":
@@ -439,7 +447,8 @@ class DeltaTrackingProblem(_DeltaBase):
             raise ConfigError(f"delta-tracking: unknown cost {cost!r}; valid: {list(COSTS)}")
         if constraints not in ("none", "resample", "deb"):
             raise ConfigError(
-                f"delta-tracking: constraints must be 'none', 'resample' or 'deb', got {constraints!r}"
+                "delta-tracking: constraints must be 'none', 'resample' or 'deb', "
+                f"got {constraints!r}"
             )
         self.cost_name = cost
         self.mode = constraints
@@ -479,7 +488,9 @@ class DeltaTrackingProblem(_DeltaBase):
                 ok = ~(viol > 0).any(axis=1)
             idx = np.flatnonzero(ok)
             if idx.size:
-                f[idx] = self._simulate(X[idx], [self.scenario] * idx.size, np.full(idx.size, seed), False).cost
+                f[idx] = self._simulate(
+                    X[idx], [self.scenario] * idx.size, np.full(idx.size, seed), False
+                ).cost
             if mode == "deb":
                 return f, viol
             return f
@@ -532,7 +543,9 @@ class ExoFitnessProblem(TuningProblem):
         if scenario is not None:  # a campaign "scenario" selects the preset
             preset = scenario
         if test not in ("step", "sinusoid", "both"):
-            raise ConfigError(f"exo-fitness: test must be 'step', 'sinusoid' or 'both', got {test!r}")
+            raise ConfigError(
+                f"exo-fitness: test must be 'step', 'sinusoid' or 'both', got {test!r}"
+            )
         self.preset_name = str(preset)
         self.test = test
         task_test = "mixed" if test == "both" else test
@@ -675,7 +688,7 @@ def make_problem(name: str, **options: Any) -> TuningProblem:
     kwargs = {**info.defaults, **options}
     try:
         problem = info.factory(**kwargs)
-    except TypeError as exc:
+    except TypeError:
         import inspect
 
         params = [
@@ -704,7 +717,7 @@ register_problem(
     "delta-monje",
     DeltaMonjeProblem,
     plant="delta",
-    description="Delta paper eq. 29: min flat-phase J over (Kp, Ti, Td), Tf eq. 23, Monje constraints",
+    description="Delta paper eq. 29: min flat-phase J over (Kp, Ti, Td), Tf eq. 23, Monje specs",
 )
 register_problem(
     "delta-tracking",

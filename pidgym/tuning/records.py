@@ -124,7 +124,7 @@ class RunStore:
         self.write_summary()
 
     def repair(self) -> None:
-        """Drop a truncated last line of ``runs.jsonl`` (left by a crash) and refresh the summary."""
+        """Drop a truncated last line of ``runs.jsonl`` (a crash) and refresh the summary."""
         if not self.runs_path.exists():
             return
         raw = self.runs_path.read_text(encoding="utf-8")

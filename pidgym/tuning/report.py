@@ -109,7 +109,9 @@ def plot_convergence(
         all_pos &= bool(finite.size == 0 or finite.min() > 0)
     if all_pos:
         ax.set_yscale("log")
-    ax.set_xlabel("fitness evaluations" if axis == "evals" else "iteration (1 = initial population)")
+    ax.set_xlabel(
+        "fitness evaluations" if axis == "evals" else "iteration (1 = initial population)"
+    )
     ax.set_ylabel(ylabel)
     ax.set_title(title)
     ax.grid(True, alpha=0.3, which="both")
@@ -118,7 +120,11 @@ def plot_convergence(
 
 
 def plot_boxes(
-    runs: Mapping[str, list[dict[str, Any]]], path: Path, title: str, cost_label: str, heldout_label: str
+    runs: Mapping[str, list[dict[str, Any]]],
+    path: Path,
+    title: str,
+    cost_label: str,
+    heldout_label: str,
 ) -> Path:
     """Box plots of the final tuning cost and of the held-out median score per optimiser."""
     fig = _new_fig(10, 4.5)
@@ -135,7 +141,14 @@ def plot_boxes(
             data.append(v if v else [np.nan])
         ax.boxplot(data, tick_labels=names)
         for i, v in enumerate(data, start=1):
-            ax.plot(np.full(len(v), i) + np.linspace(-0.08, 0.08, len(v)), v, ".", color="k", alpha=0.5, ms=4)
+            ax.plot(
+                np.full(len(v), i) + np.linspace(-0.08, 0.08, len(v)),
+                v,
+                ".",
+                color="k",
+                alpha=0.5,
+                ms=4,
+            )
         flat = np.array([x for v in data for x in v], dtype=float)
         flat = flat[np.isfinite(flat)]
         if flat.size and flat.min() > 0 and flat.max() / flat.min() > 30:
@@ -148,7 +161,9 @@ def plot_boxes(
     return _save(fig, path)
 
 
-def _delta_best_figures(best: Mapping[str, dict[str, Any]], problem_rec: dict[str, Any], out: Path, prefix: str) -> dict[str, Path]:
+def _delta_best_figures(
+    best: Mapping[str, dict[str, Any]], problem_rec: dict[str, Any], out: Path, prefix: str
+) -> dict[str, Path]:
     from pidgym.commands.delta import PAPER_STANDARD
     from pidgym.controllers.frequency import MonjeSpec
     from pidgym.controllers.pid import PIDGains, tf_eq23
@@ -164,28 +179,44 @@ def _delta_best_figures(best: Mapping[str, dict[str, Any]], problem_rec: dict[st
         ctrls[f"{o} (seed {rec['seed']})"] = PIDGains.standard(g["kp"], g["ti"], g["td"], tf)
     p = PAPER_STANDARD
     ctrls["paper eq. 32"] = PIDGains.standard(p["kp"], p["ti"], p["td"], p["tf"])
-    figs = dict(plot_frequency_figures(ctrls, out, MonjeSpec(measure=problem_rec.get("measure", "linear")), prefix=prefix))
+    figs = dict(
+        plot_frequency_figures(
+            ctrls, out, MonjeSpec(measure=problem_rec.get("measure", "linear")), prefix=prefix
+        )
+    )
     scen = problem_rec.get("scenario") or "robust"
     sc = make_scenario(scen)
     labels = list(ctrls)
     g_all = PIDGains.parallel(
-        np.array([float(ctrls[n].kp) for n in labels]), np.array([float(ctrls[n].ki) for n in labels]),
-        np.array([float(ctrls[n].kd) for n in labels]), np.array([float(ctrls[n].tf) for n in labels]),
+        np.array([float(ctrls[n].kp) for n in labels]),
+        np.array([float(ctrls[n].ki) for n in labels]),
+        np.array([float(ctrls[n].kd) for n in labels]),
+        np.array([float(ctrls[n].tf) for n in labels]),
     )
-    batch = evaluate_delta(g_all, [sc] * len(labels), np.zeros(len(labels), dtype=int), spec=None, keep_series=True)
+    batch = evaluate_delta(
+        g_all, [sc] * len(labels), np.zeros(len(labels), dtype=int), spec=None, keep_series=True
+    )
     ((_, run),) = batch.extra["runs"]
     ej = joint_errors_deg(run)
     figs["tracking"] = plot_tracking_errors(
-        run.reference.t, {n: ej[i] for i, n in enumerate(labels)}, out / f"{prefix}joint_errors.png",
-        kind="joint", title=f"Joint tracking error of the best gains, {scen} scenario, noise seed 0",
+        run.reference.t,
+        {n: ej[i] for i, n in enumerate(labels)},
+        out / f"{prefix}joint_errors.png",
+        kind="joint",
+        title=f"Joint tracking error of the best gains, {scen} scenario, noise seed 0",
     )
     return figs
 
 
-def _exo_best_figures(best: Mapping[str, dict[str, Any]], problem_rec: dict[str, Any], out: Path, prefix: str) -> dict[str, Path]:
+def _exo_best_figures(
+    best: Mapping[str, dict[str, Any]], problem_rec: dict[str, Any], out: Path, prefix: str
+) -> dict[str, Path]:
     from pidgym.envs.exo_scenarios import ExoTask, paper_zn_gains
 
-    task = ExoTask(preset=problem_rec.get("preset", "default"), shared_gains=bool(problem_rec.get("shared_gains", False)))
+    task = ExoTask(
+        preset=problem_rec.get("preset", "default"),
+        shared_gains=bool(problem_rec.get("shared_gains", False)),
+    )
     labels = [f"{o} (seed {r['seed']})" for o, r in best.items()]
     X = [np.asarray(r["best_x"], dtype=float) for r in best.values()]
     if not bool(problem_rec.get("shared_gains", False)):
@@ -219,7 +250,12 @@ def _best_run(recs: list[dict[str, Any]]) -> dict[str, Any] | None:
     return min(ok, key=lambda r: (not r.get("feasible", False), r["best_cost"]))
 
 
-def _claim_check(claim: Mapping[str, Any], summary: Mapping[str, dict[str, Any]], tests: list[dict[str, Any]], alpha: float = 0.05) -> tuple[str, list[str]]:
+def _claim_check(
+    claim: Mapping[str, Any],
+    summary: Mapping[str, dict[str, Any]],
+    tests: list[dict[str, Any]],
+    alpha: float = 0.05,
+) -> tuple[str, list[str]]:
     winner = claim["winner"]
     over = [o for o in claim.get("over", [o for o in summary if o != winner]) if o in summary]
     lines = []
@@ -229,13 +265,29 @@ def _claim_check(claim: Mapping[str, Any], summary: Mapping[str, dict[str, Any]]
         t = next((t for t in tests if {t["a"], t["b"]} == {winner, o}), None)
         mw, mo = summary[winner]["median"], summary[o]["median"] if winner in summary else None
         better = mw is not None and mo is not None and mw < mo
-        sig = t is not None and t["better"] == winner and t["p_holm"] is not None and t["p_holm"] < alpha
+        sig = (
+            t is not None
+            and t["better"] == winner
+            and t["p_holm"] is not None
+            and t["p_holm"] < alpha
+        )
         held &= better
         significant &= sig
         lines.append(
-            f"- {winner} vs {o}: median {_fmt(mw)} vs {_fmt(mo)} -> {'lower' if better else 'NOT lower'}"
+            f"- {winner} vs {o}: median {_fmt(mw)} vs {_fmt(mo)} -> "
+            f"{'lower' if better else 'NOT lower'}"
             + (f"; {t['test']} p = {_p(t['pvalue'])}, Holm p = {_p(t['p_holm'])}" if t else "")
             + (" (significant)" if sig else " (not significant)")
+        )
+    if all("success_rate" in summary[o] for o in [winner, *over]):
+        sw = summary[winner]["success_rate"]
+        rates = ", ".join(f"{o} {_fmt(summary[o]['success_rate'], 2)}" for o in over)
+        lines.append(
+            f"- success rate (near the best cost found): {winner} {_fmt(sw, 2)} vs {rates}"
+        )
+        lines.append(
+            f"- best run: {winner} {_fmt(summary[winner].get('best'))} vs "
+            + ", ".join(f"{o} {_fmt(summary[o].get('best'))}" for o in over)
         )
     if held and significant:
         verdict = "HELD: lower median than every rival, and significant (Holm p < 0.05)"
@@ -278,20 +330,33 @@ def analyse(records: list[dict[str, Any]], success_tolerance: float = 0.05) -> d
                 "iqr": None if not math.isfinite(q3 - q1) else q3 - q1,
                 "best": min(costs) if costs else None,
                 "worst": max(costs) if costs else None,
-                "feasible_rate": float(np.mean([bool(r.get("feasible")) for r in ok])) if ok else None,
-                "success_rate": None if target is None else stats.success_rate(costs, [r.get("feasible", False) for r in ok], target),
+                "feasible_rate": float(np.mean([bool(r.get("feasible")) for r in ok]))
+                if ok
+                else None,
+                "success_rate": None
+                if target is None
+                else stats.success_rate(costs, [r.get("feasible", False) for r in ok], target),
                 "heldout_median": None if not math.isfinite(hmed) else hmed,
                 "heldout_iqr": None if not math.isfinite(hq3 - hq1) else hq3 - hq1,
-                "heldout_diverged": int(sum((r.get("heldout") or {}).get("diverged", 0) for r in ok)),
+                "heldout_diverged": int(
+                    sum((r.get("heldout") or {}).get("diverged", 0) for r in ok)
+                ),
                 "evals_median": float(np.median(ev)) if ev else None,
                 "evals_min": min(ev) if ev else None,
                 "evals_max": max(ev) if ev else None,
                 "iters_median": float(np.median(it)) if it else None,
             }
-            cost_blocks[o] = {r["seed"]: float(r["best_cost"]) if r.get("feasible") else math.inf for r in ok}
+            cost_blocks[o] = {
+                r["seed"]: float(r["best_cost"]) if r.get("feasible") else math.inf for r in ok
+            }
             ho_blocks[o] = {r["seed"]: float(v) for r, v in zip(ok, ho, strict=True)}
         # infeasible runs rank last in the rank statistics (inf); tests use finite values only
-        fr_cost = stats.friedman({o: {s: (v if math.isfinite(v) else 1e300) for s, v in b.items()} for o, b in cost_blocks.items()})
+        fr_cost = stats.friedman(
+            {
+                o: {s: (v if math.isfinite(v) else 1e300) for s, v in b.items()}
+                for o, b in cost_blocks.items()
+            }
+        )
         fr_ho = stats.friedman(ho_blocks)
         out[g] = {
             "summary": summary,
@@ -319,7 +384,11 @@ def write_report(
     if (out / "campaign.json").exists():
         meta = json.loads((out / "campaign.json").read_text(encoding="utf-8"))
     spec = meta.get("spec", {})
-    tol = success_tolerance if success_tolerance is not None else float(spec.get("success_tolerance", 0.05))
+    tol = (
+        success_tolerance
+        if success_tolerance is not None
+        else float(spec.get("success_tolerance", 0.05))
+    )
     # keep only the last record per run id, in file order
     last = {r["run_id"]: r for r in records}
     records = list(last.values())
@@ -335,12 +404,15 @@ def write_report(
         f"{len(records)} runs ({n_ok} ok, {len(records) - n_ok} failed); optimisers "
         f"{', '.join(spec.get('optimizers', sorted({r['optimizer'] for r in records})))}; seeds "
         f"{_seed_text(spec.get('seeds') or sorted({r['seed'] for r in records}))}; budget "
-        f"{spec.get('budget', '-')} evaluations, max_iterations {spec.get('max_iterations') or '-'}; "
+        f"{spec.get('budget', '-')} evaluations, "
+        f"max_iterations {spec.get('max_iterations') or '-'}; "
         f"held-out draws per run {spec.get('heldout', '-')}.\n"
     )
     prov = meta.get("provenance", {})
     if prov:
-        md.append(f"pidgym {prov.get('pidgym_version', '?')}, git {prov.get('git_commit') or '-'}.\n")
+        md.append(
+            f"pidgym {prov.get('pidgym_version', '?')}, git {prov.get('git_commit') or '-'}.\n"
+        )
     json_out: dict[str, Any] = {"campaign": spec, "groups": {}}
     for g, a in analysis.items():
         by_opt = a["by_optimizer"]
@@ -350,19 +422,46 @@ def write_report(
         ho_label = any_rec.get("heldout_label", "held-out score") if any_rec else "held-out score"
         slug = g.replace("@", "__").replace("/", "_")
         md.append(f"\n## {g}\n")
-        md.append(f"Tuning cost: {cost_label}. Held-out score: {ho_label}, median over each run's unseen draws.\n")
+        md.append(
+            f"Tuning cost: {cost_label}. Held-out score: {ho_label}, "
+            "median over each run's unseen draws.\n"
+        )
         s = a["summary"]
         rows = []
         for o, v in s.items():
-            rows.append([
-                o, f"{v['ok']}/{v['runs']}", _fmt(v["median"]), _fmt(v["iqr"]), _fmt(v["best"]),
-                _fmt(v["feasible_rate"], 3), _fmt(v["success_rate"], 3), _fmt(v["heldout_median"]),
-                _fmt(v["heldout_iqr"]), f"{_fmt(v['evals_median'])} [{v['evals_min']}-{v['evals_max']}]",
-                _fmt(v["iters_median"]),
-            ])
-        md.append(_md_table(
-            ["optimizer", "ok/runs", "median", "IQR", "best", "feasible", "success", "held-out median",
-             "held-out IQR", "evaluations median [min-max]", "iterations"], rows))
+            rows.append(
+                [
+                    o,
+                    f"{v['ok']}/{v['runs']}",
+                    _fmt(v["median"]),
+                    _fmt(v["iqr"]),
+                    _fmt(v["best"]),
+                    _fmt(v["feasible_rate"], 3),
+                    _fmt(v["success_rate"], 3),
+                    _fmt(v["heldout_median"]),
+                    _fmt(v["heldout_iqr"]),
+                    f"{_fmt(v['evals_median'])} [{v['evals_min']}-{v['evals_max']}]",
+                    _fmt(v["iters_median"]),
+                ]
+            )
+        md.append(
+            _md_table(
+                [
+                    "optimizer",
+                    "ok/runs",
+                    "median",
+                    "IQR",
+                    "best",
+                    "feasible",
+                    "success",
+                    "held-out median",
+                    "held-out IQR",
+                    "evaluations median [min-max]",
+                    "iterations",
+                ],
+                rows,
+            )
+        )
         md.append(
             f"\nSuccess: feasible and within {100 * tol:g} % of the best feasible cost found "
             f"({_fmt(a['target'])} or lower).\n"
@@ -370,22 +469,62 @@ def write_report(
         for key, label in (("cost", "tuning cost"), ("heldout", "held-out score")):
             fr = a[f"friedman_{key}"]
             if fr["average_ranks"]:
-                ranks = ", ".join(f"{o} {r:.2f}" for o, r in sorted(fr["average_ranks"].items(), key=lambda t: t[1]))
-                ptxt = f"; Friedman chi² = {_fmt(fr['statistic'])}, p = {_p(fr['pvalue'])}" if fr["pvalue"] is not None else ""
-                md.append(f"**Average ranks, {label}** (1 = best, {fr['n_blocks']} seeds as blocks): {ranks}{ptxt}.\n")
+                ranks = ", ".join(
+                    f"{o} {r:.2f}"
+                    for o, r in sorted(fr["average_ranks"].items(), key=lambda t: t[1])
+                )
+                ptxt = (
+                    f"; Friedman chi² = {_fmt(fr['statistic'])}, p = {_p(fr['pvalue'])}"
+                    if fr["pvalue"] is not None
+                    else ""
+                )
+                md.append(
+                    f"**Average ranks, {label}** (1 = best, {fr['n_blocks']} seeds as blocks): "
+                    f"{ranks}{ptxt}.\n"
+                )
             tests = a[f"pairwise_{key}"]
             if tests:
-                md.append(_md_table(
-                    [f"pair ({label})", "test", "n", "median a", "median b", "p", "Holm p", "lower median"],
-                    [[f"{t['a']} vs {t['b']}", t["test"], t["n"], _fmt(t["median_a"]), _fmt(t["median_b"]),
-                      _p(t["pvalue"]), _p(t["p_holm"]), t["better"] or "tie"] for t in tests]))
+                md.append(
+                    _md_table(
+                        [
+                            f"pair ({label})",
+                            "test",
+                            "n",
+                            "median a",
+                            "median b",
+                            "p",
+                            "Holm p",
+                            "lower median",
+                        ],
+                        [
+                            [
+                                f"{t['a']} vs {t['b']}",
+                                t["test"],
+                                t["n"],
+                                _fmt(t["median_a"]),
+                                _fmt(t["median_b"]),
+                                _p(t["pvalue"]),
+                                _p(t["p_holm"]),
+                                t["better"] or "tie",
+                            ]
+                            for t in tests
+                        ],
+                    )
+                )
                 md.append("")
         claim = spec.get("claim")
         if claim and claim.get("winner") in s:
             verdict, lines = _claim_check(claim, s, a["pairwise_cost"])
-            md.append(f"\n### Claim check\n\n{claim.get('source', '')}\n\n**{verdict}** (tuning cost).\n")
+            md.append(
+                f"\n### Claim check\n\n{claim.get('source', '')}\n\n**{verdict}** (tuning cost).\n"
+            )
             md.extend(lines)
-            hv, hlines = _claim_check(claim, {o: {"median": v["heldout_median"]} for o, v in s.items()}, a["pairwise_heldout"])
+            hv, hlines = _claim_check(
+                claim,
+                {o: {"median": v["heldout_median"], "best": None} for o, v in s.items()},
+                a["pairwise_heldout"],
+            )
+            hlines = [h for h in hlines if "success rate" not in h and "best run" not in h]
             md.append(f"\nOn the held-out score: **{hv}**.\n")
             md.extend(hlines)
             a["claim"] = {"tuning_cost": verdict, "heldout": hv}
@@ -394,31 +533,87 @@ def write_report(
         if best:
             names = list(next(iter(best.values()))["best_gains"])
             md.append("\n### Best gains (each optimiser's best run)\n")
-            md.append(_md_table(
-                ["optimizer", "seed", *names, "tuning cost", "feasible", "held-out median", "held-out max"],
-                [[o, b["seed"], *[_fmt(b["best_gains"][n], 5) for n in names], _fmt(b["best_cost"]),
-                  b.get("feasible"), _fmt((b.get("heldout") or {}).get("median")),
-                  _fmt((b.get("heldout") or {}).get("max"))] for o, b in best.items()]))
+            md.append(
+                _md_table(
+                    [
+                        "optimizer",
+                        "seed",
+                        *names,
+                        "tuning cost",
+                        "feasible",
+                        "held-out median",
+                        "held-out max",
+                    ],
+                    [
+                        [
+                            o,
+                            b["seed"],
+                            *[_fmt(b["best_gains"][n], 5) for n in names],
+                            _fmt(b["best_cost"]),
+                            b.get("feasible"),
+                            _fmt((b.get("heldout") or {}).get("median")),
+                            _fmt((b.get("heldout") or {}).get("max")),
+                        ]
+                        for o, b in best.items()
+                    ],
+                )
+            )
             ev_rows = []
             for o, b in best.items():
                 m = (b.get("evaluate") or {}).get("metrics") or {}
                 if "rms_joint_deg" in m:
-                    ev_rows.append([o, *(_fmt(v) for v in (m.get("rms_joint_deg") or [None] * 3)),
-                                    *(_fmt(v) for v in (m.get("rms_cartesian_mm") or [None] * 3)),
-                                    b["evaluate"].get("diverged")])
+                    ev_rows.append(
+                        [
+                            o,
+                            *(_fmt(v) for v in (m.get("rms_joint_deg") or [None] * 3)),
+                            *(_fmt(v) for v in (m.get("rms_cartesian_mm") or [None] * 3)),
+                            b["evaluate"].get("diverged"),
+                        ]
+                    )
             if ev_rows:
-                md.append("\nTracking errors of those gains (`pidgym evaluate delta`, seed "
-                          f"{best[next(iter(best))]['evaluate'].get('seed', 0)}):\n")
-                md.append(_md_table(["optimizer", "RMS θ1 (deg)", "θ2", "θ3", "RMS x (mm)", "y", "z", "diverged"], ev_rows))
+                md.append(
+                    "\nTracking errors of those gains (`pidgym evaluate delta`, seed "
+                    f"{best[next(iter(best))]['evaluate'].get('seed', 0)}):\n"
+                )
+                md.append(
+                    _md_table(
+                        [
+                            "optimizer",
+                            "RMS θ1 (deg)",
+                            "θ2",
+                            "θ3",
+                            "RMS x (mm)",
+                            "y",
+                            "z",
+                            "diverged",
+                        ],
+                        ev_rows,
+                    )
+                )
         # figures
         if figures and any(ok_recs.values()):
             conv = {o: recs for o, recs in ok_recs.items() if recs}
-            f1 = plot_convergence(conv, figdir / f"{slug}_convergence_evals.png", "evals", f"{g}: convergence vs evaluations", cost_label)
-            f2 = plot_convergence(conv, figdir / f"{slug}_convergence_iters.png", "iters", f"{g}: convergence vs iterations", cost_label)
+            f1 = plot_convergence(
+                conv,
+                figdir / f"{slug}_convergence_evals.png",
+                "evals",
+                f"{g}: convergence vs evaluations",
+                cost_label,
+            )
+            f2 = plot_convergence(
+                conv,
+                figdir / f"{slug}_convergence_iters.png",
+                "iters",
+                f"{g}: convergence vs iterations",
+                cost_label,
+            )
             f3 = plot_boxes(conv, figdir / f"{slug}_final_boxes.png", g, cost_label, ho_label)
             md.append("\n### Figures\n")
-            for f, cap in ((f1, "convergence vs evaluations (median, IQR band)"),
-                           (f2, "convergence vs iterations (median, IQR band)"), (f3, "final cost and held-out score")):
+            for f, cap in (
+                (f1, "convergence vs evaluations (median, IQR band)"),
+                (f2, "convergence vs iterations (median, IQR band)"),
+                (f3, "final cost and held-out score"),
+            ):
                 md.append(f"![{cap}](figures/{f.name})\n")
             plant = any_rec.get("plant") if any_rec else None
             try:
@@ -438,7 +633,12 @@ def write_report(
         errs = [r for recs in by_opt.values() for r in recs if r.get("status") != "ok"]
         if errs:
             md.append("\n### Failed runs\n")
-            md.append(_md_table(["run", "error"], [[r["run_id"], (r.get("error") or "").replace("|", "/")[:200]] for r in errs]))
+            md.append(
+                _md_table(
+                    ["run", "error"],
+                    [[r["run_id"], (r.get("error") or "").replace("|", "/")[:200]] for r in errs],
+                )
+            )
         json_out["groups"][g] = {k: v for k, v in a.items() if k != "by_optimizer"}
     path = atomic_write_text(out / "report.md", "\n".join(md) + "\n")
     write_json(out / "report.json", json_out)

@@ -94,9 +94,17 @@ class RunSpec:
     checkpoint_every: int = 5
 
     def __post_init__(self) -> None:
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer) or self.seed < 0:
+        if (
+            isinstance(self.seed, bool)
+            or not isinstance(self.seed, int | np.integer)
+            or self.seed < 0
+        ):
             raise ConfigError(f"seed must be a non-negative int, got {self.seed!r}")
-        if isinstance(self.budget, bool) or not isinstance(self.budget, int | np.integer) or self.budget < 1:
+        if (
+            isinstance(self.budget, bool)
+            or not isinstance(self.budget, int | np.integer)
+            or self.budget < 1
+        ):
             raise ConfigError(f"budget must be a positive int (evaluations), got {self.budget!r}")
         if self.max_iterations is not None and (
             not isinstance(self.max_iterations, int | np.integer) or self.max_iterations < 1
@@ -105,7 +113,9 @@ class RunSpec:
         if not isinstance(self.heldout, int | np.integer) or self.heldout < 0:
             raise ConfigError(f"heldout must be a non-negative int, got {self.heldout!r}")
         if not isinstance(self.checkpoint_every, int | np.integer) or self.checkpoint_every < 1:
-            raise ConfigError(f"checkpoint_every must be a positive int, got {self.checkpoint_every!r}")
+            raise ConfigError(
+                f"checkpoint_every must be a positive int, got {self.checkpoint_every!r}"
+            )
 
     @property
     def scenario(self) -> str | None:
@@ -245,7 +255,9 @@ def run_tuning(
                 rec.pop("provenance", None)
                 return rec
         if not resume and best_path.exists() and not force:
-            raise ConfigError(f"{out} already holds a finished run; use --resume, --force or another --out")
+            raise ConfigError(
+                f"{out} already holds a finished run; use --resume, --force or another --out"
+            )
     out.mkdir(parents=True, exist_ok=True)
     if not resume:
         for p in (best_path, ckpt):
@@ -275,7 +287,9 @@ def run_tuning(
     t_opt = time.perf_counter() - t0
     atomic_write_text(out / "history.csv", _history_csv(res.history))
     if res.best_x is None:
-        raise RuntimeError(f"run {spec.run_id} found no point with a finite cost in {res.n_evals} evaluations")
+        raise RuntimeError(
+            f"run {spec.run_id} found no point with a finite cost in {res.n_evals} evaluations"
+        )
     t1 = time.perf_counter()
     evaluate, heldout = record_and_heldout(problem, res.best_x, int(spec.heldout), noise_seed)
     t_ho = time.perf_counter() - t1

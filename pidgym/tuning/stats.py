@@ -30,7 +30,9 @@ def quartiles(values: Sequence[float]) -> tuple[float, float, float]:
     return float(q1), float(m), float(q3)
 
 
-def step_curve(history: Sequence[Sequence[float]], grid: np.ndarray, axis: str = "evals") -> np.ndarray:
+def step_curve(
+    history: Sequence[Sequence[float]], grid: np.ndarray, axis: str = "evals"
+) -> np.ndarray:
     """Best-so-far cost of one run on ``grid`` (NaN before its first and after its last entry).
 
     ``history`` rows are ``[evaluations so far, best cost]`` per completed iteration;
@@ -49,7 +51,9 @@ def step_curve(history: Sequence[Sequence[float]], grid: np.ndarray, axis: str =
 
 
 def curve_band(
-    histories: Sequence[Sequence[Sequence[float]]], grid: np.ndarray, axis: str = "evals",
+    histories: Sequence[Sequence[Sequence[float]]],
+    grid: np.ndarray,
+    axis: str = "evals",
     min_fraction: float = 0.5,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``(q25, median, q75)`` over runs on ``grid``; NaN where fewer than ``min_fraction`` of
@@ -101,8 +105,13 @@ def friedman(blocks: Mapping[str, Mapping[int, float]]) -> dict[str, Any]:
     names = list(blocks)
     common = sorted(set.intersection(*(set(b) for b in blocks.values()))) if names else []
     common = [s for s in common if all(np.isfinite(blocks[n][s]) for n in names)]
-    res: dict[str, Any] = {"n_blocks": len(common), "optimizers": names, "average_ranks": None,
-                           "statistic": None, "pvalue": None}
+    res: dict[str, Any] = {
+        "n_blocks": len(common),
+        "optimizers": names,
+        "average_ranks": None,
+        "statistic": None,
+        "pvalue": None,
+    }
     if not common or not names:
         return res
     M = np.array([[blocks[n][s] for n in names] for s in common])

@@ -11,18 +11,11 @@ from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from pidgym.viz.common import save_figure
+
 JOINTS = ("shoulder", "elbow")
-
-
-def _save(fig: Figure, path: str | os.PathLike[str]) -> Path:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=120)
-    return path
 
 
 def plot_angles(
@@ -42,7 +35,7 @@ def plot_angles(
     ax.set(xlabel="t (s)", ylabel=f"{JOINTS[joint]} angle (rad)", title=title)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=120)
 
 
 def plot_errors(
@@ -63,7 +56,7 @@ def plot_errors(
     axes[0].set_title(title)
     axes[-1].set_xlabel("t (s)")
     axes[0].legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=120)
 
 
 def plot_currents(
@@ -83,7 +76,7 @@ def plot_currents(
     axes[0].set_title(title)
     axes[-1].set_xlabel("t (s)")
     axes[0].legend(fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=120)
 
 
 def plot_landscape(
@@ -128,4 +121,4 @@ def plot_landscape(
         )
         fig.colorbar(m, ax=ax2)
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path, dpi=120)
