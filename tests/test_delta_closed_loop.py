@@ -134,3 +134,18 @@ def test_bad_gains_raise_clear_errors(short_path):
         task.evaluate(np.array([[np.nan, 1.0, 0.1]]), [task.default_context()], [0])
     with pytest.raises(ValueError, match="shape"):
         task.evaluate(np.array([[1.0, 1.0]]), [task.default_context()], [0])
+
+
+def test_compiled_metrics_equal_the_numpy_reference(short_path):
+    from pidgym.envs.delta_task import episode_metrics
+
+    task = DeltaTask("robust", waypoints=short_path)
+    x = np.array([[1853.4, 1073.7, 0.0413], UNSTABLE, [583.42, 0.19369, 0.069431]])
+    scs = [task.default_context()] * 3
+    run = simulate_delta(task.gains(x), scs, [0, 1, 2])
+    m_c, r_c = episode_metrics(run, scs, "compiled")
+    m_n, r_n = episode_metrics(run, scs, "numpy")
+    assert r_c == r_n
+    assert set(m_c) == set(m_n)
+    for key in m_c:
+        np.testing.assert_allclose(m_c[key], m_n[key], rtol=1e-10, atol=1e-13, err_msg=key)

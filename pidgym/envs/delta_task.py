@@ -122,21 +122,19 @@ def cartesian_errors_mm(run: DeltaRun, scenarios: Sequence[DeltaScenario]) -> np
     return np.where(finite, 1e3 * (ref.X[None, :, :] - X), np.nan)
 
 
-def episode_metrics(run: DeltaRun, scenarios: Sequence[DeltaScenario]) -> tuple[dict, list]:
-    """Metrics of a batch of runs and the per-row reasons for undefined ones.
+def numpy_tracking_metrics(run: DeltaRun, scenarios: Sequence[DeltaScenario]) -> dict:
+    """The tracking metrics of :func:`episode_metrics`, written plainly with numpy.
 
-    Keys (all ``(B, 3)`` unless noted): ``rms_joint_deg``, ``max_joint_deg``,
-    ``rms_cartesian_mm``, ``max_cartesian_mm`` (x, y, z), ``iae_joint_deg_s``,
-    ``ise_joint_deg2_s``, ``peak_torque_nm``, ``rms_torque_nm``; ``t_diverged_s`` (B,).
-    Rows that diverged get NaN metrics (reason "diverged at t = … s").
+    The readable reference of the compiled one-pass kernel
+    (:meth:`pidgym.sim.delta.DeltaRun.tracking_metrics`); the tests check both agree.
     """
     ref = run.reference
-    B, T, _ = run.theta.shape
+    T = run.theta.shape[1]
     valid = run.valid
     dt = float(ref.t[1] - ref.t[0]) if T > 1 else 1.0
     err_deg = joint_errors_deg(run)
     err_mm = cartesian_errors_mm(run, scenarios)
-    metrics = {
+    return {
         "rms_joint_deg": tracking.rms(err_deg, valid),
         "max_joint_deg": tracking.max_abs(err_deg, valid),
         "rms_cartesian_mm": tracking.rms(err_mm, valid),
@@ -146,6 +144,30 @@ def episode_metrics(run: DeltaRun, scenarios: Sequence[DeltaScenario]) -> tuple[
         "peak_torque_nm": tracking.max_abs(run.tau, valid),
         "rms_torque_nm": tracking.rms(run.tau, valid),
     }
+
+
+def episode_metrics(
+    run: DeltaRun, scenarios: Sequence[DeltaScenario], method: str = "compiled"
+) -> tuple[dict, list]:
+    """Metrics of a batch of runs and the per-row reasons for undefined ones.
+
+    Keys (all ``(B, 3)`` unless noted): ``rms_joint_deg``, ``max_joint_deg``,
+    ``rms_cartesian_mm``, ``max_cartesian_mm`` (x, y, z), ``iae_joint_deg_s``,
+    ``ise_joint_deg2_s``, ``peak_torque_nm``, ``rms_torque_nm``; ``t_diverged_s`` (B,).
+    Rows that diverged get NaN metrics (reason "diverged at t = … s").
+
+    ``method="compiled"`` (default) computes them in one compiled pass over the logs;
+    ``"numpy"`` uses :func:`numpy_tracking_metrics` (same values, several times slower).
+    """
+    ref = run.reference
+    B, T, _ = run.theta.shape
+    if method == "compiled":
+        metrics = dict(run.tracking_metrics(stack_params([sc.plant for sc in scenarios], B)))
+    elif method == "numpy":
+        metrics = numpy_tracking_metrics(run, scenarios)
+    else:
+        raise ConfigError(f"unknown metrics method {method!r}; valid: 'compiled', 'numpy'")
+    metrics = {k: np.array(v, dtype=float, copy=True) for k, v in metrics.items()}
     t_div = np.where(run.diverged, ref.t[np.clip(run.div_step, 0, T - 1)], np.nan)
     metrics["t_diverged_s"] = t_div
     reasons: list[dict[str, str]] = []
