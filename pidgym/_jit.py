@@ -9,6 +9,14 @@ parameter vectors instead of objects. :func:`kernel` compiles such a function wi
 Set the environment variable ``PIDGYM_PURE_NUMPY=1`` *before importing pidgym* to run the
 very same source as ordinary Python/numpy instead. That interpreted run is the readable
 reference the test suite compares the compiled path against (to 1e-10 relative).
+
+:func:`parallel_kernel` (``parallel=True``) and :data:`prange` (``numba.prange`` compiled,
+``range`` in the reference) spread independent rows over the numba threads.
+
+On-disk cache: numba checks a cached kernel only against its own source file, so a kernel
+that inlines kernels of other modules could be loaded stale after those changed. The cache
+validation of pidgym's kernels therefore also includes :func:`kernel_source_stamp`, a hash of
+every kernel module (see :data:`DEPENDENCY_AWARE_CACHE`).
 """
 
 from __future__ import annotations

@@ -29,6 +29,7 @@ gains, seeded; the same rows in every process) it reports
 Usage::
 
     python scripts/bench_delta.py [--sizes 1 10 50 200 1000] [--out results/bench_delta.csv]
+                                  [--metrics compiled|numpy] [--no-compile]
 
 Prints a table and writes the CSV (and a JSON with provenance next to it). Timings on a shared
 machine vary; the load average is printed with the results.
@@ -141,6 +142,16 @@ def _spawn(args: list[str], env_extra: dict[str, str]) -> dict:
         return json.loads(Path(out).read_text())
 
 
+def _use_numpy_metrics() -> None:
+    """Make the task compute its metrics with the numpy reference instead of the compiled
+    one-pass kernel (``episode_metrics(method="numpy")``; same values)."""
+    import functools
+
+    import pidgym.envs.delta_task as dt
+
+    dt.episode_metrics = functools.partial(dt.episode_metrics, method="numpy")
+
+
 # ----------------------------------------------------------------------------- main
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -149,6 +160,13 @@ def main() -> None:
     ap.add_argument("--pure-rows", type=int, default=2)
     ap.add_argument("--pure-horizon", type=float, default=0.7, help="s of the path (>= 0.7)")
     ap.add_argument("--no-compile", action="store_true", help="skip the compile measurement")
+    ap.add_argument(
+        "--metrics",
+        choices=("compiled", "numpy"),
+        default="compiled",
+        help="how the task computes its metrics: 'compiled' (the default of "
+        "episode_metrics, one compiled pass) or 'numpy' (its numpy reference; same values)",
+    )
     args = ap.parse_args()
 
     os.environ.setdefault("PIDGYM_PURE_NUMPY", "0")
@@ -160,9 +178,15 @@ def main() -> None:
 
     if not _jit.is_compiled():
         raise SystemExit("run the benchmark without PIDGYM_PURE_NUMPY=1")
+    if args.metrics == "numpy":
+        _use_numpy_metrics()
     import numba
 
-    info: dict = {"numba_threads": int(numba.get_num_threads()), "cpus": os.cpu_count()}
+    info: dict = {
+        "numba_threads": int(numba.get_num_threads()),
+        "cpus": os.cpu_count(),
+        "metrics": args.metrics,
+    }
     # ---- compile time, in fresh processes (cold = empty cache dir, then warm on it)
     if not args.no_compile:
         with tempfile.TemporaryDirectory() as cache:
@@ -237,6 +261,7 @@ def main() -> None:
             "speedup_vs_pure": pure_per_eval / med,
             "diverged": int(ev.diverged.sum()),
             "load_avg_1min": os.getloadavg()[0],
+            "metrics_path": info["metrics"],
         }
         rows.append(row)
     # ---- accuracy vs the reference step on the N = 50 batch
@@ -263,7 +288,7 @@ def main() -> None:
     )
     print(
         f"\nDelta robust 12 s episode, Ts = 1 ms, substeps = {ctx0.substeps}, metrics + Monje "
-        f"included, {info['numba_threads']} numba threads"
+        f"included ({info['metrics']} metrics), {info['numba_threads']} numba threads"
     )
     print(hdr)
     for r in rows:

@@ -85,6 +85,21 @@ def test_spec_parsing_and_errors(tmp_path):
     p = tmp_path / "tiny.toml"
     p.write_text(TINY_TOML)
     assert CampaignSpec.load(p).to_dict() == CampaignSpec.from_dict(TINY).to_dict()
+    # scenarios multiply the runs and become the problem option `scenario`
+    sc = CampaignSpec.from_dict(
+        {
+            **TINY,
+            "problems": ["delta-tracking"],
+            "problem_options": {},
+            "scenarios": ["nominal", "robust"],
+        }
+    )
+    runs = sc.runs()
+    assert len(runs) == 8 and runs[0].run_id == "delta-tracking@nominal/de/s0"
+    assert runs[0].problem_options == {"scenario": "nominal"}
+    assert str(runs[-1].relpath()) == "delta-tracking__robust/pso/seed0001"
+    with pytest.raises(ConfigError, match="unknown Delta scenario|scenario"):
+        CampaignSpec.from_dict({**TINY, "scenarios": ["moon"]})
 
 
 def test_shipped_specs_are_valid():
@@ -164,12 +179,14 @@ def test_campaign_run_equals_tune_and_resume_redoes_nothing(tmp_path, capsys):
 
 
 def test_results_do_not_depend_on_executor_or_worker_count(tmp_path):
-    spec = CampaignSpec.from_dict(TINY)
+    """One worker in-process (runs in order) vs a 2-process pool (runs finish in any order)."""
+    spec = CampaignSpec.from_dict({**TINY, "seeds": 3})
     a = run_campaign(spec, tmp_path / "in", executor="inprocess", progress=False)
-    b = run_campaign(spec, tmp_path / "p1", executor="process", workers=1, progress=False)
     c = run_campaign(spec, tmp_path / "p2", executor="process", workers=2, progress=False)
-    assert views(a) == views(b) == views(c)
-    assert len(views(a)) == 4
+    assert views(a) == views(c)
+    assert len(views(a)) == 6
+    # the records are appended in completion order, the returned list is in spec order
+    assert [r["run_id"] for r in c] == [r.run_id for r in spec.runs()]
 
 
 # ------------------------------------------------------------------------------ failures
@@ -265,14 +282,18 @@ def test_sigkill_of_a_running_campaign_then_resume_equals_uninterrupted(tmp_path
         env={**os.environ, "PYTHONUNBUFFERED": "1"},
     )
     runs = out / "runs.jsonl"
+
+    def mid_run() -> bool:  # a finished record and a run with a checkpoint but no result
+        if not runs.exists() or not runs.read_text().strip():
+            return False
+        return any(
+            not (c.parent / "best.json").exists() for c in (out / "runs").rglob("checkpoint.npz")
+        )
+
     t0 = time.time()
-    while proc.poll() is None and time.time() - t0 < 120:
-        if runs.exists() and len(runs.read_text().splitlines()) >= 1:
-            break
-        time.sleep(0.05)
-    assert proc.poll() is None, (
-        f"campaign finished or failed before the kill: {proc.stderr.read()!r}"
-    )
+    while proc.poll() is None and time.time() - t0 < 120 and not mid_run():
+        time.sleep(0.01)
+    assert proc.poll() is None, f"campaign ended before the kill: {proc.stderr.read()!r}"
     os.killpg(proc.pid, signal.SIGKILL)  # the driver and its workers
     proc.wait()
     n_before = len(RunStore(out).records())
@@ -338,3 +359,28 @@ def test_cli_campaign_list_and_bad_executor_args(tmp_path, capsys):
     )
     assert main(["campaign", "no-such-spec", "--out", str(tmp_path / "y")]) == 2
     _ = np  # numpy imported for helpers
+
+
+def test_run_paper_tuning_returns_best_and_median_runs(tmp_path, monkeypatch):
+    from pidgym.tuning import campaign as camp
+
+    loaded = []
+
+    def fake_load(name):  # the shipped spec's name, a tiny stand-in campaign
+        loaded.append(name)
+        return CampaignSpec.from_dict(TINY)
+
+    monkeypatch.setattr(camp.CampaignSpec, "load", staticmethod(fake_load))
+    res = camp.run_paper_tuning("delta", tmp_path / "p", seeds=3, executor="inprocess")
+    assert loaded == ["delta-paper"]
+    assert len(res["records"]) == 6 and set(res["best"]) == set(res["median"]) == {"de", "pso"}
+    for o, b in res["best"].items():
+        keys = sorted(
+            (not r["feasible"], r["best_cost"]) for r in res["records"] if r["optimizer"] == o
+        )
+        assert (not b["feasible"], b["best_cost"]) == keys[0]  # feasible first, then cost
+        m = res["median"][o]
+        assert (not m["feasible"], m["best_cost"]) == keys[1]
+    assert res["report"].exists()
+    with pytest.raises(ConfigError, match="no paper campaign"):
+        camp.run_paper_tuning("moon", tmp_path / "q")

@@ -83,6 +83,7 @@ def test_report_on_a_tiny_campaign(tmp_path):
         "evaluations median",
         "held-out median",
         "Tracking errors",
+        "Reference, paper eq. 32",
     ):
         assert text in md, text
     figs = {p.name for p in (out / "figures").iterdir()}

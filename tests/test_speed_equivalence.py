@@ -12,7 +12,9 @@ once compiled and once pure, and every output is compared to 1e-10 relative:
   sub-steps, the shifted disturbance phase and a diverging row; plus the episode costs and
   metrics of :func:`pidgym.envs.delta_task.evaluate_delta` on the same batch.
 
-The serial and the multi-threaded simulation kernels must agree bit for bit.
+The serial and the multi-threaded simulation kernels must agree bit for bit, batched kernels
+must treat rows independently (a row alone = the same row in a batch), and a second process
+must load the kernels from numba's on-disk cache instead of compiling (slow-marked).
 """
 
 from __future__ import annotations
@@ -25,6 +27,10 @@ import textwrap
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from pidgym.plants import delta as dp
 
 _SCRIPT = textwrap.dedent(
     """
@@ -35,6 +41,7 @@ _SCRIPT = textwrap.dedent(
     from pidgym.plants import delta as dp
     from pidgym.envs.delta_scenarios import make_scenario
     from pidgym.envs.delta_task import evaluate_delta, gains_from_vectors
+    from pidgym.envs.delta_task import numpy_tracking_metrics
     from pidgym.sim import delta as sd
     from pidgym.trajectories.delta_path import Waypoints
 
@@ -108,6 +115,8 @@ _SCRIPT = textwrap.dedent(
         pvp = dp.stack_params([sc.plant] * x.shape[0], x.shape[0])
         for k, v in run.tracking_metrics(pvp).items():
             out[f"{name}_kernel_{k}"] = v
+        for k, v in numpy_tracking_metrics(run, [sc] * x.shape[0]).items():
+            out[f"{name}_numpy_{k}"] = v
         ev = evaluate_delta(g, [sc] * x.shape[0], seeds, spec=None)
         out[f"{name}_cost"] = ev.cost
         for k in ("rms_joint_deg", "rms_cartesian_mm", "max_cartesian_mm", "peak_torque_nm"):
@@ -189,11 +198,136 @@ def test_parallel_kernel_is_bitwise_serial(outputs):
 
 
 def test_compiled_metrics_kernel_equals_numpy_metrics(outputs):
-    """``DeltaRun.tracking_metrics`` (one compiled pass) equals the task's numpy metrics."""
+    """``DeltaRun.tracking_metrics`` (one compiled pass) equals the numpy metrics, and the
+    task's metrics are those values."""
     pure, comp = outputs
     for name in ("robust", "payload", "nominal"):
         for k in ("rms_joint_deg", "rms_cartesian_mm", "max_cartesian_mm", "peak_torque_nm"):
             for src in (pure, comp):
                 a = np.array(src[f"{name}_kernel_{k}"], dtype=float)
-                b = np.array(src[f"{name}_{k}"], dtype=float)
-                _close(a, b, f"{name} {k}")
+                b = np.array(src[f"{name}_numpy_{k}"], dtype=float)
+                _close(a, b, f"{name} {k} kernel vs numpy")
+                ok = np.array(src[f"{name}_div"]) < 0  # the task reports diverged rows as NaN
+                task = np.array(src[f"{name}_{k}"], dtype=float)
+                _close(task[ok], b[ok], f"{name} {k} task")
+                assert np.all(np.isnan(task[~ok]))
+        for src in (pure, comp):
+            for k in ("max_joint_deg", "iae_joint_deg_s", "ise_joint_deg2_s", "rms_torque_nm"):
+                a = np.array(src[f"{name}_kernel_{k}"], dtype=float)
+                b = np.array(src[f"{name}_numpy_{k}"], dtype=float)
+                _close(a, b, f"{name} {k} kernel vs numpy")
+
+
+_CACHE_SCRIPT = textwrap.dedent(
+    """
+    import json, sys
+    import numpy as np
+    from pidgym import _jit
+    from pidgym.envs.delta_scenarios import make_scenario
+    from pidgym.envs.delta_task import gains_from_vectors
+    from pidgym.plants.delta import stack_params
+    from pidgym.sim import delta as sd
+    from pidgym.trajectories.delta_path import Waypoints
+
+    path = Waypoints(times=[0.0, 0.05], points=[[0.0, 0.0, -0.508], [0.01, 0.0, -0.52]])
+    sc = make_scenario("robust", waypoints=path)
+    g = gains_from_vectors(np.array([[1853.4, 1073.7, 0.0413]] * 2))
+    run = sd.simulate_delta(g, sc, [0, 1], parallel=False)
+    sd.simulate_delta(g, sc, [0, 1], parallel=True)
+    run.tracking_metrics(stack_params(sc.plant, 2))  # two rows: threads
+    one = sd.simulate_delta(gains_from_vectors(np.array([[1853.4, 1073.7, 0.0413]])), sc, [0])
+    one.tracking_metrics(stack_params(sc.plant, 1))  # one row: serial
+    out = {"aware": _jit.DEPENDENCY_AWARE_CACHE}
+    KERNELS = ("simulate_k", "simulate_parallel_k", "tracking_metrics_k",
+               "tracking_metrics_parallel_k")
+    for name in KERNELS:
+        st = getattr(sd, name).stats
+        out[name] = [sum(st.cache_hits.values()), sum(st.cache_misses.values())]
+    json.dump(out, sys.stdout)
+    """
+)
+
+
+_CACHED_KERNELS = (
+    "simulate_k",
+    "simulate_parallel_k",
+    "tracking_metrics_k",
+    "tracking_metrics_parallel_k",
+)
+
+
+@pytest.mark.slow
+def test_second_process_loads_the_kernels_from_the_cache(tmp_path):
+    """``cache=True`` works from a clean cache: one process compiles, the next one loads."""
+    env = dict(os.environ, PIDGYM_PURE_NUMPY="0", NUMBA_CACHE_DIR=str(tmp_path))
+
+    def run() -> dict:
+        res = subprocess.run(
+            [sys.executable, "-c", _CACHE_SCRIPT], env=env, capture_output=True, text=True,
+            timeout=600,
+        )  # fmt: skip
+        assert res.returncode == 0, res.stderr[-4000:]
+        return json.loads(res.stdout)
+
+    cold = run()
+    warm = run()
+    assert cold["aware"] is True and warm["aware"] is True
+    for name in (
+        "simulate_k",
+        "simulate_parallel_k",
+        "tracking_metrics_k",
+        "tracking_metrics_parallel_k",
+    ):
+        assert cold[name] == [0, 1], (name, cold[name])
+        assert warm[name] == [1, 0], (name, warm[name])
+
+
+# ----------------------------------------------------------------------------- batch independence
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 6))
+def test_batched_plant_kernels_treat_rows_independently(seed, n):
+    """Row ``i`` of a batched kernel call equals the call on row ``i`` alone (bit for bit)."""
+    rng = np.random.default_rng(seed)
+    P = np.column_stack(
+        [rng.uniform(-0.3, 0.3, n), rng.uniform(-0.3, 0.3, n), rng.uniform(-0.9, -0.4, n)]
+    )
+    masses = rng.uniform(0.05, 0.6, size=(n, 5))
+    params = [
+        dp.DeltaParams(m1=m[0], m1j=m[1], m2=m[2], m3=m[3], m4=m[4], torque_limit=5.0)
+        for m in masses
+    ]
+    pv = dp.stack_params(params, n)
+    th = dp.ik_k(P, pv)  # may contain NaN rows (unreachable): they must stay per-row
+    w = rng.normal(scale=2.0, size=(n, 3))
+    tau = rng.normal(scale=6.0, size=(n, 3))
+    acc = dp.forward_dynamics_ext_k(th, w, tau, 0.2 * tau, pv)
+    M, c, N = dp.dynamics_terms_k(th, w, pv)
+    for i in range(n):
+        s = slice(i, i + 1)
+        np.testing.assert_array_equal(
+            dp.forward_dynamics_ext_k(th[s], w[s], tau[s], 0.2 * tau[s], pv[s])[0], acc[i]
+        )
+        Mi, ci, Ni = dp.dynamics_terms_k(th[s], w[s], pv[s])
+        np.testing.assert_array_equal(Mi[0], M[i])
+        np.testing.assert_array_equal(ci[0], c[i])
+        np.testing.assert_array_equal(Ni[0], N[i])
+
+
+def test_simulated_rows_do_not_depend_on_the_rest_of_the_batch():
+    """An episode row is the same alone, in a serial batch and in a threaded batch."""
+    from pidgym.envs.delta_scenarios import make_scenario
+    from pidgym.envs.delta_task import gains_from_vectors
+    from pidgym.sim import delta as sd
+    from pidgym.trajectories.delta_path import Waypoints
+
+    path = Waypoints(times=[0.0, 0.1], points=[[0.0, 0.0, -0.508], [0.03, -0.02, -0.56]])
+    sc = make_scenario("robust", waypoints=path, disturbance_window=(0.02, 0.08))
+    x = np.array([[1853.4, 1073.7, 0.0413], [9000.0, 0.02, 0.9], [700.0, 3.0, 0.02]])
+    seeds = np.array([5, 6, 7])
+    batch = sd.simulate_delta(gains_from_vectors(x), sc, seeds, parallel=True)
+    assert batch.div_step[1] >= 0 and batch.div_step[0] == -1
+    for i in range(3):
+        one = sd.simulate_delta(gains_from_vectors(x[i : i + 1]), sc, seeds[i : i + 1])
+        np.testing.assert_array_equal(one.theta[0], batch.theta[i])
+        np.testing.assert_array_equal(one.tau[0], batch.tau[i])
+        assert one.div_step[0] == batch.div_step[i]

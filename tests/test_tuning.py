@@ -265,9 +265,13 @@ def test_tune_resume_after_sigkill_equals_uninterrupted(tmp_path):
 
 
 # ------------------------------------------------------------------ exoskeleton problems
-exo = pytest.importorskip("pidgym.envs.exo_scenarios", reason="exoskeleton module not available")
+try:
+    import pidgym.envs.exo_scenarios as exo
+except ImportError:  # the Delta tests above still run
+    exo = None
 
 
+@pytest.mark.skipif(exo is None, reason="exoskeleton module not available")
 def test_exo_problems_fitness_and_variants():
     p = make_problem("exo-fitness")
     assert p.space.dim == 6 and p.options["preset"] == "default"

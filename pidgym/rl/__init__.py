@@ -12,3 +12,13 @@ Modules (SB3/torch are imported only by the ones that need them):
 
 Install with ``pip install 'pidgym[rl]'``; see ``docs/rl.md``.
 """
+
+import os as _os
+
+# numba's parallel simulation kernels and torch both run on OpenMP. With libgomp's default
+# spin-waiting, numba's idle worker threads keep spinning while torch trains, which made SAC
+# updates ~5x slower on a 2-core machine (measured: 15.6 s vs 2.9 s CPU for a 192-episode
+# smoke run). Passive waiting costs the simulator nothing measurable (one parallel region
+# per batched call). It must be set before either OpenMP runtime starts; a user's own
+# setting wins.
+_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")

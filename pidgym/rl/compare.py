@@ -312,7 +312,11 @@ def run_comparison(
     # ---------------------------------------------------------------- RL
     for algo in cfg.algos:
         label = algo
-        meta[label] = {"kind": "rl", "algo": algo, "seconds": [], "episodes": []}
+        from pidgym.rl.train import default_hyperparams
+
+        hp = default_hyperparams(algo, cfg.n_envs, int(cfg.budget))
+        hp.update(cfg.hyperparams.get(algo, {}))
+        meta[label] = {"kind": "rl", "algo": algo, "hyperparams": hp, "seconds": [], "episodes": []}
         if cfg.setting == "fixed":
             meta[f"{algo} (best seen)"] = {"kind": "rl-best-seen", "algo": algo}
         for s in seeds:
@@ -362,9 +366,9 @@ def run_comparison(
         if bar is not None:
             bar.close()
         log(f"  optimizers: {total} evaluations in {time.perf_counter() - t0:.1f} s (lockstep)")
-    pc_ckpts = checkpoints(
-        cfg.per_context_budget, unit=min(CHECKPOINT_UNIT, cfg.per_context_budget)
-    )
+    # optimisers can be measured at any count: include the per-context budget itself
+    pcb = int(cfg.per_context_budget)
+    pc_ckpts = sorted(set(checkpoints(pcb, unit=min(CHECKPOINT_UNIT, pcb))) | {pcb})
     per_context: dict[tuple[str, int], dict[int, OptimizerRun]] = {}
     for label, r, j in runs:
         kind = "optimizer-per-context" if j is not None else "optimizer"
@@ -506,6 +510,9 @@ def summarize(result: Mapping[str, Any]) -> dict[str, Any]:
             x, med, _, _ = curve(result["methods"][m])
             hit = np.nonzero(med <= (1.0 + WITHIN) * ref)[0]
             out["methods"][m]["evals_to_within_5pct"] = int(x[hit[0]]) if hit.size else None
+            out["methods"][m]["final_ratio_to_reference"] = (
+                float(med[-1] / ref) if ref > 0 else None
+            )
     return out
 
 
@@ -529,6 +536,7 @@ def table_markdown(result: Mapping[str, Any]) -> str:
         "episodes",
         *[f"scen. {j + 1}" for j in range(n)],
         "mean (median, IQR)",
+        "× best opt.",
         "evals to ≤5 % of best opt.",
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -543,6 +551,9 @@ def table_markdown(result: Mapping[str, Any]) -> str:
                     str(s["final_episodes"]),
                     *[f"{v:.4g}" for v in s["final_cost_per_scenario_median"]],
                     f"{s['final_mean_cost_median']:.4g} [{iqr[0]:.4g}, {iqr[1]:.4g}]",
+                    "-"
+                    if s.get("final_ratio_to_reference") is None
+                    else f"{s['final_ratio_to_reference']:.3g}",
                     "not reached" if ev is None else str(ev),
                 ]
             )

@@ -34,8 +34,7 @@ def _load(path: Path) -> dict[str, Any] | None:
         return None
     if not isinstance(data, dict) or "methods" not in data or "env_id" not in data:
         return None
-    if "summary" not in data:
-        data["summary"] = summarize(data)
+    data["summary"] = summarize(data)  # recomputed: files from older versions stay readable
     return data
 
 

@@ -11,9 +11,12 @@ chosen for a contextual-bandit problem rather than for long-horizon control:
   ``exp(-0.5) ≈ 0.61`` (the default std 1 puts most of the mass outside the action box,
   where the env clips), no entropy bonus;
 * SAC / TD3: ``learning_starts = 64`` episodes of uniform random gains, one batched env step
-  per update round with ``gradient_steps = n_envs / 2`` (an update-to-data ratio of 0.5),
-  batch 64, learning rate 1e-3, replay buffer as large as the budget; TD3 adds Gaussian
-  action noise of std 0.2;
+  per update round with ``gradient_steps = 2 · n_envs`` (an update-to-data ratio of 2: the
+  episodes are the expensive part, a gradient step on a ``[64, 64]`` net costs ~2 ms), batch
+  64, learning rate 3e-3, replay buffer as large as the budget; TD3 adds Gaussian action
+  noise of std 0.2. (A probe on the 1 s test path, 512 episodes, 2 seeds: SAC's held-out
+  cost 0.097/0.077 deg with ratio 0.5 and lr 1e-3, 0.024/0.041 with ratio 2 and lr 3e-3;
+  the best optimiser reaches ~0.019.)
 * networks ``[64, 64]``; the training reward is ``-log(cost)`` (:data:`pidgym.rl.vecenv.REWARDS`:
   same ordering as ``-cost``, but the divergence penalty no longer swamps the regression).
 
@@ -75,13 +78,13 @@ def default_hyperparams(algo: str, n_envs: int, budget: int) -> dict[str, Any]:
         }
     if algo in ("sac", "td3"):
         hp: dict[str, Any] = {
-            "learning_rate": 1e-3,
+            "learning_rate": 3e-3,
             "buffer_size": int(max(budget, 1000)),
             "learning_starts": 64,
             "batch_size": 64,
             "gamma": 0.0,
             "train_freq": 1,
-            "gradient_steps": max(1, n_envs // 2),
+            "gradient_steps": 2 * n_envs,
             "policy_kwargs": {"net_arch": [64, 64]},
         }
         if algo == "td3":

@@ -285,7 +285,8 @@ def simulate_k(
     theta0, theta_dot0 : (B, 3)
         Initial joint angles (rad) and rates (rad/s).
     ref_q, ref_qd, ref_qdd : (T, 3)
-        Joint reference at the control samples (rad, rad/s, rad/s²), shared by all rows.
+        Joint reference at the control samples (rad, rad/s, rad/s²), shared by all rows
+        (``ref_qd`` is not needed by the loop any more; kept so the signature is stable).
     coef : (B, 3, 7)
         Discrete PID coefficients (:meth:`DiscretePIDCoefficients.as_array`).
     pv_plant, pv_model : (B, N_PARAMS)
@@ -464,27 +465,44 @@ def _metrics_row(b, theta_log, tau_log, ref_q, ref_X, pv_plant, n, dt, out):
         out[b, 7, j] = math.sqrt(acc[7, j] / n)
 
 
-@parallel_kernel
+@kernel
 def tracking_metrics_k(theta_log, tau_log, ref_q, ref_X, pv_plant, div_step, dt):
     """Tracking metrics of a batch of runs in one pass, ``(B, 8, 3)`` (order :data:`METRIC_NAMES`).
 
     Per row over the samples before divergence: RMS and max of the joint error
     ``θd − θ`` (deg), of the Cartesian error ``Xd − FK(θ)`` (mm, FK with the row's plant
     ``pv_plant``), IAE (deg·s) and ISE (deg²·s) of the joint error (rectangle rule, ``dt`` s),
-    peak and RMS torque (N·m). Same definitions as :mod:`pidgym.metrics.tracking`; rows that
-    diverged (``div_step >= 0``) are NaN (the task reports them with a reason).
+    peak and RMS torque (N·m). Same definitions as :mod:`pidgym.metrics.tracking` with the
+    samples before ``div_step`` as the valid ones (all samples when ``div_step = -1``); NaN
+    for a row without valid samples. One thread;
+    :func:`tracking_metrics_parallel_k` is the multi-threaded twin.
     """
     nb = theta_log.shape[0]
-    nt = theta_log.shape[1]
+    out = np.empty((nb, 8, 3))
+    for b in range(nb):
+        _metrics_or_nan_row(b, theta_log, tau_log, ref_q, ref_X, pv_plant, div_step, dt, out)
+    return out
+
+
+@parallel_kernel
+def tracking_metrics_parallel_k(theta_log, tau_log, ref_q, ref_X, pv_plant, div_step, dt):
+    """:func:`tracking_metrics_k` with the rows spread over the numba threads."""
+    nb = theta_log.shape[0]
     out = np.empty((nb, 8, 3))
     for b in prange(nb):
-        if div_step[b] >= 0 or nt == 0:
-            for i in range(8):
-                for j in range(3):
-                    out[b, i, j] = np.nan
-        else:
-            _metrics_row(b, theta_log, tau_log, ref_q, ref_X, pv_plant, nt, dt, out)
+        _metrics_or_nan_row(b, theta_log, tau_log, ref_q, ref_X, pv_plant, div_step, dt, out)
     return out
+
+
+@kernel
+def _metrics_or_nan_row(b, theta_log, tau_log, ref_q, ref_X, pv_plant, div_step, dt, out):
+    n = theta_log.shape[1] if div_step[b] < 0 else div_step[b]
+    if n <= 0:
+        for i in range(8):
+            for j in range(3):
+                out[b, i, j] = np.nan
+    else:
+        _metrics_row(b, theta_log, tau_log, ref_q, ref_X, pv_plant, n, dt, out)
 
 
 # =========================================================================================
@@ -537,7 +555,8 @@ class DeltaRun:
 
     def tracking_metrics(self, pv_plant: np.ndarray) -> dict[str, np.ndarray]:
         """The tracking metrics of every row (:func:`tracking_metrics_k`), keyed by
-        :data:`METRIC_NAMES`, each ``(B, 3)``; NaN for rows that diverged.
+        :data:`METRIC_NAMES`, each ``(B, 3)``, over the samples before divergence (the task
+        then reports diverged rows as undefined).
 
         ``pv_plant (B, N_PARAMS)``: the rows' plant parameters (for the Cartesian FK), e.g.
         ``stack_params([sc.plant for sc in scenarios], B)``.
@@ -545,14 +564,17 @@ class DeltaRun:
         ref = self.reference
         T = self.theta.shape[1]
         dt = float(ref.t[1] - ref.t[0]) if T > 1 else 1.0
-        out = tracking_metrics_k(
-            self.theta,
-            self.tau,
-            np.ascontiguousarray(ref.theta),
-            np.ascontiguousarray(ref.X),
-            np.ascontiguousarray(pv_plant, dtype=np.float64),
-            self.div_step,
+        args = (
+            _arg(self.theta),
+            _arg(self.tau),
+            _arg(ref.theta),
+            _arg(ref.X),
+            _arg(pv_plant),
+            np.array(self.div_step, dtype=np.int64),
             dt,
+        )
+        out = _run_maybe_parallel(
+            tracking_metrics_k, tracking_metrics_parallel_k, args, self.theta.shape[0], None
         )
         return {name: out[:, i, :] for i, name in enumerate(METRIC_NAMES)}
 
@@ -573,14 +595,15 @@ _REF_CACHE: dict[tuple, JointReference] = {}
 
 def reference_for(scenario) -> JointReference:
     """The joint reference of a scenario at its control samples (cached per path/geometry/ts)."""
-    path: Waypoints = scenario.path
+    wp = scenario.waypoints
     key = (
-        id(path) if scenario.waypoints is not None else "table_iii",
+        "table_iii" if wp is None else (wp.times.tobytes(), wp.points.tobytes()),
         scenario.ts,
         _geometry_key(scenario.model),
     )
     ref = _REF_CACHE.get(key)
     if ref is None:
+        path: Waypoints = scenario.path  # (reads Table III from disk when waypoints is None)
         t_end = float(path.times[-1])
         n = int(round(t_end / scenario.ts)) + 1
         t = np.arange(n) * scenario.ts
@@ -623,6 +646,32 @@ def _parallel_available() -> bool:
     import numba
 
     return int(numba.get_num_threads()) > 1
+
+
+def _arg(x) -> np.ndarray:
+    """``x`` as a writable, C-contiguous float64 array (copied only when it is not one).
+
+    Keeps one numba type signature per kernel: read-only or broadcast inputs would otherwise
+    compile (and cache) a second specialisation.
+    """
+    a = np.asarray(x, dtype=np.float64)
+    if a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64, order="C", copy=True)
+
+
+def _run_maybe_parallel(serial, parallel_fn, args: tuple, rows: int, parallel: bool | None):
+    """Call ``parallel_fn(*args)`` (threads) or ``serial(*args)``; ``parallel=None`` chooses
+    threads for ``rows >= PARALLEL_MIN_ROWS``. Falls back to one thread when another Python
+    thread is inside a parallel kernel (numba's default pool is not re-entrant)."""
+    if parallel is None:
+        parallel = rows >= PARALLEL_MIN_ROWS and _parallel_available()
+    if parallel and _PARALLEL_LOCK.acquire(blocking=False):
+        try:
+            return parallel_fn(*args)
+        finally:
+            _PARALLEL_LOCK.release()
+    return serial(*args)
 
 
 def simulate_delta(
@@ -682,21 +731,19 @@ def simulate_delta(
     t_on, t_off = (float(v) for v in first.disturbance_window)
     theta0 = np.ascontiguousarray(np.broadcast_to(ref.theta[0], (B, 3)))
     theta_dot0 = np.ascontiguousarray(np.broadcast_to(ref.theta_dot[0], (B, 3)))
-    if parallel is None:
-        parallel = B >= PARALLEL_MIN_ROWS and _parallel_available()
     args = (
-        theta0,
-        theta_dot0,
-        np.ascontiguousarray(ref.theta),
-        np.ascontiguousarray(ref.theta_dot),
-        np.ascontiguousarray(ref.theta_ddot),
-        coef,
-        pv_plant,
-        pv_model,
-        noise,
-        ff,
-        amp,
-        omega,
+        _arg(theta0),
+        _arg(theta_dot0),
+        _arg(ref.theta),
+        _arg(ref.theta_dot),
+        _arg(ref.theta_ddot),
+        _arg(coef),
+        _arg(pv_plant),
+        _arg(pv_model),
+        _arg(noise),
+        _arg(ff),
+        _arg(amp),
+        _arg(omega),
         t_on,
         t_off,
         first.disturbance_phase == "shifted",
@@ -705,13 +752,7 @@ def simulate_delta(
         int(first.delay_steps),
         float(first.divergence_threshold_rad),
     )
-    if parallel and _PARALLEL_LOCK.acquire(blocking=False):
-        try:
-            theta, tau, div = simulate_parallel_k(*args)
-        finally:
-            _PARALLEL_LOCK.release()
-    else:
-        theta, tau, div = simulate_k(*args)
+    theta, tau, div = _run_maybe_parallel(simulate_k, simulate_parallel_k, args, B, parallel)
     return DeltaRun(reference=ref, theta=theta, tau=tau, div_step=div)
 
 

@@ -8,6 +8,7 @@ Problems pair a plant with a gain space and one batched objective
 statistics (:mod:`pidgym.tuning.stats`).
 """
 
+from pidgym.tuning.campaign import CampaignSpec, run_campaign, run_paper_tuning
 from pidgym.tuning.problems import (
     TuningProblem,
     available_problems,
@@ -17,11 +18,14 @@ from pidgym.tuning.problems import (
 from pidgym.tuning.runner import RunSpec, run_tuning, seed_sequences, tuning_noise_seed
 
 __all__ = [
+    "CampaignSpec",
     "RunSpec",
     "TuningProblem",
     "available_problems",
     "make_problem",
     "register_problem",
+    "run_campaign",
+    "run_paper_tuning",
     "run_tuning",
     "seed_sequences",
     "tuning_noise_seed",

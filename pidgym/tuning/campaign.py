@@ -439,11 +439,14 @@ def run_paper_tuning(
 ) -> dict[str, Any]:
     """Run the shipped paper campaign of ``plant`` (``"delta"`` or ``"exo"``) into ``out``.
 
-    For ``pidgym reproduce <plant> --tune``. Returns ``{"spec", "records", "best", "out",
-    "report"}`` where ``best`` maps each optimiser to its best successful run record (lowest
-    tuning cost, feasible first), with ``best_gains``, ``best_cost``, ``heldout`` and
-    ``evaluate`` (the ``pidgym evaluate`` record of those gains), ready to print next to the
-    paper's gains. ``seeds`` overrides the spec's (``N`` -> ``0..N-1``).
+    For ``pidgym reproduce <plant> --tune``. Returns ``{"spec", "records", "best", "median",
+    "out", "report"}`` where ``best`` maps each optimiser to its best successful run record
+    (lowest tuning cost, feasible first) and ``median`` to its median run (the lower middle
+    one for an even count), each with ``best_gains``, ``best_cost``, ``feasible``,
+    ``heldout`` and ``evaluate`` (the ``pidgym evaluate`` record of those gains), ready to
+    print next to the paper's gains. ``seeds`` overrides the spec's (``N`` -> ``0..N-1``).
+    ``report=True`` also writes ``out/report.md``. A folder that already holds the campaign
+    is resumed (nothing is recomputed).
     """
     if plant not in PAPER_SPECS:
         raise ConfigError(f"no paper campaign for plant {plant!r}; valid: {list(PAPER_SPECS)}")
@@ -460,9 +463,24 @@ def run_paper_tuning(
         cur = best.get(o)
         if cur is None or key < (not cur.get("feasible", False), cur["best_cost"]):
             best[o] = rec
+    median: dict[str, dict[str, Any]] = {}
+    for o in spec.optimizers:
+        ok = sorted(
+            (r for r in records if r.get("status") == "ok" and r["optimizer"] == o),
+            key=lambda r: (not r.get("feasible", False), r["best_cost"]),
+        )
+        if ok:
+            median[o] = ok[(len(ok) - 1) // 2]
     report_path = None
     if report:
         from pidgym.tuning.report import write_report
 
         report_path = write_report(out)
-    return {"spec": spec, "records": records, "best": best, "out": Path(out), "report": report_path}
+    return {
+        "spec": spec,
+        "records": records,
+        "best": best,
+        "median": median,
+        "out": Path(out),
+        "report": report_path,
+    }

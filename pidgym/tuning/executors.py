@@ -54,18 +54,20 @@ def run_process_pool(
     if not tasks:
         return
     n = min(n, len(tasks))
-    with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"))
+    clean = False
+    try:
         futures = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
-        try:
-            pending = set(futures)
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    yield futures[fut], fut.result()
-        except BaseException:
-            for fut in futures:
-                fut.cancel()
-            raise
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                yield futures[fut], fut.result()
+        clean = True
+    finally:
+        # on an interruption do not wait for the running runs: they resume from their
+        # checkpoints next time
+        pool.shutdown(wait=clean, cancel_futures=True)
 
 
 def ray_available() -> bool:

@@ -150,6 +150,10 @@ class TuningProblem(ABC):
     def evaluate_record(self, x: np.ndarray, noise_seed: int) -> dict[str, Any]:
         """The record ``pidgym evaluate <plant>`` prints/writes for the gains ``x``."""
 
+    def reference_gains(self) -> dict[str, np.ndarray]:
+        """Published gains to compare tuned ones with (label -> ``(dim,)``), if any."""
+        return {}
+
     def describe(self) -> dict[str, Any]:
         """JSON-ready description: name, plant, options, search space."""
         return {
@@ -286,6 +290,13 @@ class _DeltaBase(TuningProblem):
 
     cost_name = "rms_joint_deg"
 
+    def reference_gains(self) -> dict[str, np.ndarray]:
+        """The paper's eq. 32 gains (Tf from eq. 23 when searched free: the printed 0.0041)."""
+        from pidgym.commands.delta import PAPER_STANDARD as P
+
+        x = [P["kp"], P["ti"], P["td"]] + ([P["tf"]] if self.tf_mode == "free" else [])
+        return {"paper eq. 32": np.array(x, dtype=float)}
+
     def _heldout_contexts(self, n: int, randomize: bool) -> list:
         if not randomize:
             return [self.scenario] * n
@@ -345,6 +356,12 @@ class DeltaMonjeProblem(_DeltaBase):
         Delta scenario of the held-out simulation (``robust``: the paper's Table VI case).
     waypoints : path, array or None
         Path of the held-out simulation (default Table III).
+    ms_max_db : float or None
+        Beyond the paper: also require the peak sensitivity ``max|S(jω)| <= ms_max_db`` dB (a
+        seventh violation column). The paper's specs (25)-(28) admit conditionally stable
+        designs with strong integral action (lower gain margin ≈ -0.3 dB, peak |S| ≈ 30 dB)
+        whose J is lower than the ridge optimum's and which diverge in simulation; 6 dB
+        excludes them. ``None`` (default) is the paper's problem.
     """
 
     name = "delta-monje"
@@ -419,6 +436,9 @@ class DeltaTrackingProblem(_DeltaBase):
         Fixed tuning noise seed for every run (``None``: derived from the run's seed).
     heldout_randomize : bool
         Held-out draws also randomise payload and plant masses.
+    ms_max_db : float or None
+        Peak-sensitivity constraint, as for :class:`DeltaMonjeProblem` (only with
+        ``constraints != "none"``).
     """
 
     name = "delta-tracking"
@@ -565,6 +585,12 @@ class ExoFitnessProblem(TuningProblem):
         self.contexts = [self.task.nominal_context(t) for t in tests]
         which = "step + sinusoid" if test == "both" else test
         self.cost_label = f"eq. 33 fitness, {which}, {preset} preset (rad²)"
+
+    def reference_gains(self) -> dict[str, np.ndarray]:
+        """The paper's Ziegler-Nichols gains (reconstruction §3)."""
+        from pidgym.envs.exo_scenarios import paper_zn_gains
+
+        return {"paper Z-N": paper_zn_gains(shared=bool(self.options["shared_gains"]))}
 
     def _costs(self, X: np.ndarray, contexts: list) -> np.ndarray:
         return self.task.evaluate(X, contexts).cost

@@ -250,6 +250,12 @@ def _best_run(recs: list[dict[str, Any]]) -> dict[str, Any] | None:
     return min(ok, key=lambda r: (not r.get("feasible", False), r["best_cost"]))
 
 
+def _against(t: Mapping[str, Any] | None, winner: str, alpha: float) -> str:
+    if t is not None and t["better"] not in (None, winner) and t["p_holm"] < alpha:
+        return " (significant, against the claim)"
+    return " (not significant)"
+
+
 def _claim_check(
     claim: Mapping[str, Any],
     summary: Mapping[str, dict[str, Any]],
@@ -277,7 +283,7 @@ def _claim_check(
             f"- {winner} vs {o}: median {_fmt(mw)} vs {_fmt(mo)} -> "
             f"{'lower' if better else 'NOT lower'}"
             + (f"; {t['test']} p = {_p(t['pvalue'])}, Holm p = {_p(t['p_holm'])}" if t else "")
-            + (" (significant)" if sig else " (not significant)")
+            + (" (significant)" if sig else _against(t, winner, alpha))
         )
     if all("success_rate" in summary[o] for o in [winner, *over]):
         sw = summary[winner]["success_rate"]
@@ -528,6 +534,9 @@ def write_report(
             md.append(f"\nOn the held-out score: **{hv}**.\n")
             md.extend(hlines)
             a["claim"] = {"tuning_cost": verdict, "heldout": hv}
+        if any_rec is not None:
+            md.append("")
+            md.extend(_reference_lines(any_rec, int(spec.get("heldout", 20))))
         # best gains
         best = {o: b for o, recs in by_opt.items() if (b := _best_run(recs)) is not None}
         if best:
@@ -643,6 +652,33 @@ def write_report(
     path = atomic_write_text(out / "report.md", "\n".join(md) + "\n")
     write_json(out / "report.json", json_out)
     return path
+
+
+def _reference_lines(rec: Mapping[str, Any], n_heldout: int) -> list[str]:
+    """The published gains scored like a run (tuning cost with run seed 0's noise seed)."""
+    from pidgym.tuning.problems import make_problem, record_and_heldout
+    from pidgym.tuning.runner import tuning_noise_seed
+
+    try:
+        prob = make_problem(rec["problem"], **dict(rec.get("spec", {}).get("problem_options", {})))
+        refs = prob.reference_gains()
+        lines = []
+        noise = tuning_noise_seed(0)
+        for label, x in refs.items():
+            out = prob.make_fitness(noise)(x[None, :])
+            f, v = out if isinstance(out, tuple) else (out, None)
+            viol = 0.0 if v is None else float(np.sum(v))
+            if prob.constraint is not None:
+                viol += float(np.sum(prob.constraint(x[None, :])))
+            _, ho = record_and_heldout(prob, x, n_heldout, noise)
+            lines.append(
+                f"Reference, {label} {np.round(x, 5).tolist()}: tuning cost {_fmt(float(f[0]))}"
+                f" ({'feasible' if viol == 0 else f'violation {_fmt(viol)}'}), held-out median "
+                f"{_fmt(ho.get('median'))} over {ho.get('n', 0)} draws.\n"
+            )
+        return lines
+    except Exception as exc:  # auxiliary
+        return [f"(reference gains not scored: {type(exc).__name__}: {exc})\n"]
 
 
 def _problem_options(rec: Mapping[str, Any] | None) -> dict[str, Any]:
