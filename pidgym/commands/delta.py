@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from pidgym.commands.common import fmt, parse_kv, require_keys, table, write_result
+from pidgym.commands.tuning_hook import add_tune_arguments, run_tuning
 from pidgym.controllers.frequency import VIOLATION_NAMES, MonjeSpec, sampled_margins
 from pidgym.controllers.pid import PIDGains, ref2_gains, tf_eq23
 from pidgym.envs.base import EpisodeBatch
@@ -22,7 +23,7 @@ from pidgym.envs.delta_task import (
     joint_errors_deg,
 )
 from pidgym.errors import ConfigError
-from pidgym.jsonio import atomic_write_text, to_jsonable
+from pidgym.jsonio import atomic_write_text
 from pidgym.trajectories.delta_path import Waypoints
 
 PAPER_TABLES = {
@@ -92,6 +93,7 @@ def add_reproduce_arguments(p: argparse.ArgumentParser) -> None:
         help="folder for figures, CSV and JSON (default results/delta)",
     )
     p.add_argument("--seed", type=int, default=0, help="measurement-noise seed (default 0)")
+    add_tune_arguments(p)
 
 
 # ------------------------------------------------------------------------------- helpers
@@ -402,7 +404,14 @@ def run_reproduce(args: argparse.Namespace) -> int:
         f"{len(figs)} figures in {out}"
     )
     sys.stdout.flush()
-    _ = to_jsonable  # re-exported for callers that post-process records
+    if getattr(args, "tune", False):
+        paper = next(r for r in records if r["controller"] == "paper" and r["case"] == "robust")
+        run_tuning(
+            "delta",
+            out,
+            args,
+            {"paper eq. 32": (PAPER_STANDARD, paper, paper["frequency"]["flat_phase_j"])},
+        )
     return 0
 
 

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from pidgym.commands.common import fmt, parse_kv, table, write_result
+from pidgym.commands.tuning_hook import add_tune_arguments, run_tuning
 from pidgym.controllers.exo_pid import GAIN_NAMES, PAPER_ZN_GAINS
 from pidgym.envs.base import EpisodeBatch
 from pidgym.envs.exo_scenarios import (
@@ -69,6 +70,7 @@ def add_reproduce_arguments(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="folder for the figures and the JSON summary (default results/exo)",
     )
+    add_tune_arguments(p)
 
 
 def gains_from_text(text: str) -> np.ndarray:
@@ -275,4 +277,11 @@ def run_reproduce(args: argparse.Namespace) -> int:
             )
     write_result(out / "exo_reproduce.json", {"results": records})
     print(f"figures and exo_reproduce.json written to {out}")
+    if getattr(args, "tune", False):
+        zn = next(
+            r
+            for r in records
+            if r["preset"] == "default" and r["test"] == "step" and r["controller"] == "paper Z-N"
+        )
+        run_tuning("exo", out, args, {"paper Z-N": (zn["gains"], zn, zn["cost"])})
     return 0

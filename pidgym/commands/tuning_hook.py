@@ -1,0 +1,77 @@
+"""``pidgym reproduce <plant> --tune``: run the paper's tuning study and print it beside the
+paper's printed gains (shared by the Delta and exoskeleton reproductions)."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from pidgym.commands.common import table
+
+
+def add_tune_arguments(p: argparse.ArgumentParser) -> None:
+    """``--tune``, ``--seeds`` and ``--workers`` of ``pidgym reproduce``."""
+    p.add_argument(
+        "--tune",
+        action="store_true",
+        help="also run the paper's tuning study (the shipped campaign) and print "
+        "the tuned gains next to the paper's",
+    )
+    p.add_argument(
+        "--seeds",
+        type=int,
+        default=None,
+        help="number of seeds of the tuning study (default: the spec's)",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="worker processes for the tuning study (default: all cores)",
+    )
+
+
+def run_tuning(
+    plant: str,
+    out: Path,
+    args: argparse.Namespace,
+    paper_rows: Mapping[str, tuple[Mapping[str, float], Any]],
+) -> dict[str, Any]:
+    """Run the campaign into ``out/tuning`` and print median and best runs per optimiser.
+
+    ``paper_rows`` maps a label to ``(gains, evaluate_record, tuning_cost)`` of the paper's own
+    gains, so they are printed in the same table.
+    """
+    from pidgym.tuning import run_paper_tuning
+
+    res = run_paper_tuning(plant, out / "tuning", seeds=args.seeds, workers=args.workers)
+    gain_names: list[str] = []
+    for rec in res["records"]:
+        if rec.get("status") == "ok":
+            gain_names = list(rec["best_gains"])
+            break
+    rows: list[list[Any]] = []
+    for label, (gains, ev) in paper_rows.items():
+        rows.append([label, "printed", *[gains.get(n) for n in gain_names], "-", ev.get("cost")])
+    for which in ("median", "best"):
+        for opt, rec in res[which].items():
+            rows.append(
+                [
+                    opt,
+                    f"{which} of {len(res['spec'].seeds)} seeds",
+                    *[rec["best_gains"].get(n) for n in gain_names],
+                    rec["best_cost"],
+                    rec["evaluate"].get("cost"),
+                ]
+            )
+    print()
+    print(f"Tuning study ({plant}): tuned gains beside the paper's")
+    print(table(["optimiser", "run", *gain_names, "tuning cost", "episode cost"], rows))
+    print("tuning cost: the problem's objective (Delta: flat-phase J, eq. 29; exo: eq. 33);")
+    print(
+        "episode cost: the same gains simulated as `pidgym evaluate` does "
+        f"(report with statistics: {res['report'] or res['out']})"
+    )
+    return res
