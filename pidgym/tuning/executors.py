@@ -37,6 +37,23 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def _worker_init(n_workers: int) -> None:
+    """Share the cores between worker processes instead of oversubscribing them.
+
+    Each worker would otherwise start numba's thread pool on every core; with ``n_workers``
+    processes, each gets ``max(1, cores // n_workers)`` threads (results do not depend on it:
+    the threaded and serial simulation kernels are bit-identical).
+    """
+    try:
+        import numba
+
+        numba.set_num_threads(
+            max(1, min(numba.config.NUMBA_NUM_THREADS, default_workers() // n_workers))
+        )
+    except Exception:  # pragma: no cover - numba missing or already fixed: keep defaults
+        pass
+
+
 def run_inprocess(fn: Callable[[Any], Any], tasks: Sequence[Any]) -> Iterator[tuple[int, Any]]:
     """Run the tasks one after the other in this process."""
     for i, t in enumerate(tasks):
@@ -54,7 +71,9 @@ def run_process_pool(
     if not tasks:
         return
     n = min(n, len(tasks))
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"))
+    pool = ProcessPoolExecutor(
+        max_workers=n, mp_context=mp.get_context("spawn"), initializer=_worker_init, initargs=(n,)
+    )
     clean = False
     try:
         futures = {pool.submit(fn, t): i for i, t in enumerate(tasks)}
