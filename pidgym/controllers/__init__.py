@@ -1,0 +1,10 @@
+"""Controllers, separate from the plants they drive.
+
+* :mod:`pidgym.controllers.pid` — the filtered PID of eq. 22 (standard and parallel form, Tf of
+  eq. 23, the ref. [2] pole-placement design) and its discrete realisation with anti-windup.
+* :mod:`pidgym.controllers.computed_torque` — computed-torque control of the Delta robot (eq. 18)
+  with the controller's own model parameters.
+* :mod:`pidgym.controllers.frequency` — Monje's frequency-domain specifications of ``C(s)/s²``.
+* :mod:`pidgym.controllers.exo_pid` — the exoskeleton's PID on the interaction torque.
+* :mod:`pidgym.controllers.ziegler_nichols` — the closed-loop Ziegler-Nichols procedure.
+"""

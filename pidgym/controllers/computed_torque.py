@@ -14,7 +14,27 @@ from typing import Any
 import numpy as np
 
 from pidgym._jit import kernel
-from pidgym.plants.delta import DeltaParams, dynamics_terms_k, stack_params
+from pidgym.plants.delta import DeltaParams, _dynamics_row, stack_params
+
+
+@kernel
+def ctc_row(pv_model, r, th0, th1, th2, v0, v1, v2, u0, u1, u2):
+    """Computed torque of one row, scalars in and out (the form the simulation loop inlines).
+
+    ``pv_model[r]`` holds the model parameters, ``th*`` the (measured) joint angles in rad,
+    ``v*`` the joint rates in rad/s and ``u*`` the linearised input in rad/s²; returns the
+    three joint torques in N·m.
+    """
+    M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2 = _dynamics_row(
+        pv_model, r, th0, th1, th2, v0, v1, v2
+    )
+    t0 = M00 * u0 + M01 * u1 + M02 * u2
+    t0 += c0 + n0
+    t1 = M01 * u0 + M11 * u1 + M12 * u2
+    t1 += c1 + n1
+    t2 = M02 * u0 + M12 * u1 + M22 * u2
+    t2 += c2 + n2
+    return t0, t1, t2
 
 
 @kernel
@@ -22,12 +42,22 @@ def ctc_torque_k(theta, theta_dot, u, pv_model):
     """Computed torque ``(B, 3)`` N·m for joint angles ``theta`` (rad, as measured), rates
     ``theta_dot`` (rad/s), outer-loop input ``u`` (rad/s²) and packed model parameters
     ``pv_model (B, N_PARAMS)``."""
-    M, cqd, N = dynamics_terms_k(theta, theta_dot, pv_model)
     nb = theta.shape[0]
     tau = np.empty((nb, 3))
-    for j in range(3):
-        tau[:, j] = M[:, j, 0] * u[:, 0] + M[:, j, 1] * u[:, 1] + M[:, j, 2] * u[:, 2]
-        tau[:, j] += cqd[:, j] + N[:, j]
+    for r in range(nb):
+        tau[r, 0], tau[r, 1], tau[r, 2] = ctc_row(
+            pv_model,
+            r,
+            theta[r, 0],
+            theta[r, 1],
+            theta[r, 2],
+            theta_dot[r, 0],
+            theta_dot[r, 1],
+            theta_dot[r, 2],
+            u[r, 0],
+            u[r, 1],
+            u[r, 2],
+        )
     return tau
 
 

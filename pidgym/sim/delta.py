@@ -38,8 +38,9 @@ import math
 import numpy as np
 
 from pidgym._jit import is_compiled, kernel, parallel_kernel, prange
+from pidgym.controllers.computed_torque import ctc_row
 from pidgym.controllers.pid import pid_joint_step_k
-from pidgym.plants.delta import I_TAU, _accel_row, _clip_row, _dynamics_row, _fk_row
+from pidgym.plants.delta import I_TAU, _accel_row, _clip_row, _fk_row
 
 
 @kernel
@@ -210,15 +211,7 @@ def simulate_row_k(
         u0 = ffb * ref_qdd[k, 0] + pid_joint_step_k(cf, st, 0, 0, e0, fz0)
         u1 = ffb * ref_qdd[k, 1] + pid_joint_step_k(cf, st, 0, 1, e1, fz1)
         u2 = ffb * ref_qdd[k, 2] + pid_joint_step_k(cf, st, 0, 2, e2, fz2)
-        M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2 = _dynamics_row(
-            pvm, 0, m0, m1, m2, v0, v1, v2
-        )
-        t0 = M00 * u0 + M01 * u1 + M02 * u2
-        t0 += c0 + n0
-        t1 = M01 * u0 + M11 * u1 + M12 * u2
-        t1 += c1 + n1
-        t2 = M02 * u0 + M12 * u1 + M22 * u2
-        t2 += c2 + n2
+        t0, t1, t2 = ctc_row(pvm, 0, m0, m1, m2, v0, v1, v2, u0, u1, u2)  # eq. 18
         if delay_steps > 0:
             if k == 0:
                 p0 = t0
