@@ -34,6 +34,7 @@ References
 
 from __future__ import annotations
 
+from abc import abstractmethod
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,8 +105,9 @@ class BeetleBase(Optimizer):
         self.d = float(self.config.d0)
         self.it = 0
 
+    @abstractmethod
     def _direction(self) -> np.ndarray:
-        raise NotImplementedError
+        """Unit search direction ``b`` of this iteration (BAS: random, eq. 35; IBAS: chaotic)."""
 
     def _step(self) -> float:
         return self.delta

@@ -17,6 +17,7 @@ action box), which is what makes their scores identical to ``pidgym evaluate``'s
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from typing import Any, Protocol, runtime_checkable
 
@@ -37,13 +38,14 @@ class GainPolicy(Protocol):
         ...
 
 
-class _PredictorMixin:
+class _PredictorMixin(ABC):
     """SB3 ``PolicyPredictor`` interface on top of :meth:`gains`."""
 
     space: SearchSpace
 
-    def gains(self, obs: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
-        raise NotImplementedError
+    @abstractmethod
+    def gains(self, obs: np.ndarray) -> np.ndarray:
+        """Physical gains ``(n, dim)`` for observations ``(n, obs_dim)``."""
 
     def predict(
         self,

@@ -28,6 +28,7 @@ Conventions where nothing is prescribed:
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -212,7 +213,7 @@ def human_motion_kernel(
 
 # ==================================================================== motions
 @dataclass(frozen=True, eq=False)
-class HumanMotion:
+class HumanMotion(ABC):
     """Base class: a human joint motion starting from :attr:`start` (rad)."""
 
     start: np.ndarray
@@ -229,8 +230,14 @@ class HumanMotion:
         """A short name for tables and plots."""
         return type(self).__name__
 
+    @abstractmethod
     def _pack(self) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, float]:
-        raise NotImplementedError
+        """Kernel form of the motion: ``(tp, segments, samples, h)``.
+
+        ``tp`` is the ``(TP_SIZE,)`` parameter row; ``segments`` the ``(k, SEG_COLS)`` table of a
+        piecewise motion or None; ``samples`` the sampled trajectory or None; ``h`` its sample
+        period (s, 0 when unused).
+        """
 
     def evaluate(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``q_H, qd_H, qdd_H`` at times ``t (n_t,)`` s, each ``(n_t, 2)``."""
