@@ -100,11 +100,11 @@ def worker_rss(n: int) -> dict:
 
 def worker_pure(rows: int, horizon: float) -> dict:
     """The plain-numpy reference (``PIDGYM_PURE_NUMPY=1``) on a shortened path."""
-    from pidgym import _jit
-    from pidgym.problems.delta import DeltaProblem
-    from pidgym.trajectories.delta_path import Waypoints
+    from pidgym import jit
+    from pidgym.systems.delta.path import Waypoints
+    from pidgym.systems.delta.problem import DeltaProblem
 
-    assert not _jit.is_compiled()
+    assert not jit.is_compiled()
     full = Waypoints.table_iii()
     keep = full.times <= horizon + 1e-12
     short = Waypoints(times=full.times[keep], points=full.points[keep], source="table_iii[:k]")

@@ -87,8 +87,8 @@ def worker(sizes: list[int], repeats: int, t_end: float | None) -> list[dict]:
 def _worker_problem(sizes: list[int], t_end: float) -> list[dict]:
     """The plain-numpy reference: ``ExoProblem.evaluate`` (what the env step calls) on a
     ``t_end`` s episode of the ``default`` step test."""
-    from pidgym.problems.exo import ExoProblem
-    from pidgym.problems.exo_scenarios import get_preset
+    from pidgym.systems.exo.problem import ExoProblem
+    from pidgym.systems.exo.scenarios import get_preset
 
     task = ExoProblem(preset=get_preset("default").with_changes(t_end=t_end))
     ctx = task.default_context()
@@ -132,7 +132,7 @@ def _extract(rev: str, dest: Path) -> str:
 def count_flops() -> dict:
     """Floating-point operations per RK4 step and row, counted in the optimised LLVM IR.
 
-    The closed-loop derivative (:func:`pidgym.sim.exo_block_rhs._rhs_block`, four per step) is
+    The closed-loop derivative (:func:`pidgym.systems.exo.block_rhs._rhs_block`, four per step) is
     compiled once more with the loop vectoriser off, and the scalar ``fadd/fsub/fmul/fdiv/
     fneg`` and ``floor`` of its row loop counted; the stage, update and check loops are counted
     by hand from their source (stages 3 x 10 x 2, update 10 x 7, check 14 x 2 + 10).
@@ -140,8 +140,8 @@ def count_flops() -> dict:
     sys.path.insert(0, str(ROOT))  # this tree's kernel (never in a worker: it would shadow
     import numba  # the baseline's PYTHONPATH)
 
-    from pidgym.sim import exo_block_layout as lay
-    from pidgym.sim import exo_block_rhs as er
+    from pidgym.systems.exo import block_layout as lay
+    from pidgym.systems.exo import block_rhs as er
 
     numba.config.LOOP_VECTORIZE = 0
 
@@ -168,8 +168,8 @@ def dt_study(out: Path, n: int = 30, dts: tuple[float, ...] = (2e-4, 1e-4, 5e-5)
     Families: the nominal step test, the nominal sinusoid, and randomised mixed scenarios;
     ``n`` gain sets each, log-uniform in the box (seed 0), plus the paper's Z-N gains.
     """
-    from pidgym.controllers.exo_pid import PAPER_ZN_GAINS
-    from pidgym.problems.exo import ExoProblem
+    from pidgym.systems.exo.pid import PAPER_ZN_GAINS
+    from pidgym.systems.exo.problem import ExoProblem
 
     rows = []
     print(

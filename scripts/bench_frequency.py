@@ -9,10 +9,10 @@ Usage::
 Prints, in one run:
 
 * the same-run numpy matmul throughput (``scripts/bench_machine.py:matmul_gflops``);
-* ms per call and per candidate of :func:`pidgym.controllers.frequency.monje_evaluate` at
+* ms per call and per candidate of :func:`pidgym.systems.delta.monje.monje_evaluate` at
   N = 1, 10, 50 for the compiled kernel (default engine) and the vectorised numpy block
   (``engine="numpy"``, the previous path), their ratio, and the kernel's achieved Gflop/s
-  (flops counted by hand from :mod:`pidgym.controllers.monje_kernel`: :data:`FLOP_GRID` per
+  (flops counted by hand from :mod:`pidgym.systems.delta.monje_kernel`: :data:`FLOP_GRID` per
   grid point, :data:`FLOP_REST` per candidate for refinements, zoom searches and J; a
   transcendental function counts as one flop) as a fraction of the matmul figure;
 * the python-control reference path per candidate;
@@ -38,8 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from pidgym.controllers.frequency import MonjeSpec, monje_evaluate, monje_evaluate_control
 from pidgym.controllers.pid import PIDGains, tf_eq23
+from pidgym.systems.delta.monje import MonjeSpec, monje_evaluate, monje_evaluate_control
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_machine import matmul_gflops  # noqa: E402

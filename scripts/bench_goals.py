@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from pidgym.problems import make_problem
-from pidgym.problems.delta_goals import FREQUENCY_GOALS
+from pidgym.systems.delta.goals import FREQUENCY_GOALS
 
 
 def timed(fn, repeats: int) -> tuple[float, float]:

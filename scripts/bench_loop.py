@@ -19,8 +19,8 @@ import time
 import control
 import numpy as np
 
-from pidgym.problems.loop_eval import evaluate_loop
-from pidgym.problems.loop_spec import loop_from_tf
+from pidgym.systems.loop.evaluate import evaluate_loop
+from pidgym.systems.loop.spec import loop_from_tf
 
 
 def _control_one(G: control.TransferFunction, kp: float, ki: float, t: np.ndarray) -> float:

@@ -14,9 +14,9 @@ import time
 import numpy as np
 
 from pidgym.controllers.fopid import FOPID
-from pidgym.controllers.fopid_frequency import monje_evaluate_fopid
 from pidgym.controllers.oustaloup import accuracy_band, default_band, oustaloup_response
 from pidgym.controllers.pid import PAPER_GAINS
+from pidgym.systems.delta.monje_structures import monje_evaluate_fopid
 
 KP, KI, KD = (float(np.ravel(a)[0]) for a in (PAPER_GAINS.kp, PAPER_GAINS.ki, PAPER_GAINS.kd))
 
@@ -68,10 +68,10 @@ def monje_table() -> None:
 
 
 def delta_robust() -> None:
-    from pidgym.plants.delta import stack_params
-    from pidgym.problems.delta_scenarios import make_scenario
-    from pidgym.sim.delta import simulate_delta
-    from pidgym.sim.delta_structure import simulate_delta_structure
+    from pidgym.systems.delta.robot import stack_params
+    from pidgym.systems.delta.scenarios import make_scenario
+    from pidgym.systems.delta.simulate import simulate_delta
+    from pidgym.systems.delta.structure_loop import simulate_delta_structure
 
     sc = make_scenario("robust")
     pv = stack_params([sc.plant], 1)

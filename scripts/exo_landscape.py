@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from pidgym.controllers.exo_pid import PAPER_ZN_GAINS
 from pidgym.errors import ConfigError
 from pidgym.jsonio import write_json
-from pidgym.problems.exo import ExoProblem, exo_ziegler_nichols
 from pidgym.provenance import provenance
-from pidgym.viz.exo_plots import plot_landscape
+from pidgym.systems.exo.pid import PAPER_ZN_GAINS
+from pidgym.systems.exo.plots import plot_landscape
+from pidgym.systems.exo.problem import ExoProblem, exo_ziegler_nichols
 
 
 def grid_points(task: ExoProblem, levels: int) -> tuple[np.ndarray, list[np.ndarray]]:

@@ -1,7 +1,7 @@
 """Learned PI/PID tuning rules for FOPTD plants vs AMIGO, SIMC and a per-plant optimiser.
 
 Trains PPO and/or SAC policies (``--algos``) on the contextual problem ``foptd-rule``
-(pidgym.problems.foptd_rule: observation ``[τ, log10 K]``, action the normalised PI or PID
+(pidgym.systems.loop.foptd_rule: observation ``[τ, log10 K]``, action the normalised PI or PID
 gains (``--structure``), reward ``-log`` of the normalised load IAE with the Ms penalty), one
 per algorithm and training seed, and compares them on the problem's held-out plants with
 

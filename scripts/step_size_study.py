@@ -35,9 +35,9 @@ import numpy as np
 
 from pidgym.controllers.pid import PIDGains, tf_eq23
 from pidgym.jsonio import write_json
-from pidgym.problems.delta_episode import evaluate_delta
-from pidgym.problems.delta_scenarios import make_scenario
 from pidgym.provenance import provenance
+from pidgym.systems.delta.episode import evaluate_delta
+from pidgym.systems.delta.scenarios import make_scenario
 
 FAMILIES = ("nominal", "robust", "payload")
 SUBSTEPS = (1, 2, 4, 5, 10)

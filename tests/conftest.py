@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pidgym.trajectories.delta_path import Waypoints
+from pidgym.systems.delta.path import Waypoints
 
 
 @pytest.fixture(scope="session")

@@ -1,4 +1,4 @@
-"""The Åström–Hägglund test batches as data (pidgym.plants.ah_batch).
+"""The Åström–Hägglund test batches as data (pidgym.systems.loop.ah_batch).
 
 Parameter values are typed from the publications (see docs/benchmark_batch.md for which were
 checked against which source); the polynomials are checked against python-control's own
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from pidgym.errors import ConfigError, UnknownNameError
-from pidgym.plants import ah_batch
+from pidgym.systems.loop import ah_batch
 
 s = control.tf("s")
 

@@ -1,4 +1,4 @@
-"""The Åström–Hägglund batch as problems ``ah-<family>`` (pidgym.problems.ah)."""
+"""The Åström–Hägglund batch as problems ``ah-<family>`` (pidgym.systems.loop.ah)."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ import scipy.optimize
 
 from pidgym.controllers.tuning_rules import apply_rule
 from pidgym.errors import ConfigError
-from pidgym.plants import ah_batch
 from pidgym.problems import available_problems, make_problem
-from pidgym.problems.ah import member_text, problem_names
-from pidgym.problems.loop_eval import evaluate_loop
+from pidgym.systems.loop import ah_batch
+from pidgym.systems.loop.ah import member_text, problem_names
+from pidgym.systems.loop.evaluate import evaluate_loop
 
 W = np.logspace(-2, 1, 7)
 

@@ -16,48 +16,22 @@ from pidgym.envs.registration import ENV_IDS
 
 PKG = Path(pidgym.__file__).parent
 
+UPPER = ("pidgym.envs", "pidgym.tuning", "pidgym.rl", "pidgym.commands")
+PLANTS = ("pidgym.systems",)
 FORBIDDEN = {
-    "plants": (
-        "pidgym.envs",
-        "gymnasium",
-        "pidgym.tuning",
-        "pidgym.rl",
-        "pidgym.commands",
-        "pidgym.problems",
-        "pidgym.sim",
-    ),
-    "controllers": (
-        "pidgym.envs",
-        "gymnasium",
-        "pidgym.tuning",
-        "pidgym.rl",
-        "pidgym.commands",
-        "pidgym.problems",
-        "pidgym.sim",
-    ),
-    "optimizers": (
-        "pidgym.envs",
-        "gymnasium",
-        "pidgym.tuning",
-        "pidgym.rl",
-        "pidgym.commands",
-        "pidgym.problems",
-        "pidgym.sim",
-        "pidgym.plants",
-        "pidgym.controllers",
-    ),
-    "sim": (
-        "pidgym.envs",
-        "gymnasium",
-        "pidgym.tuning",
-        "pidgym.rl",
-        "pidgym.commands",
-        "pidgym.problems",
-    ),
-    "problems": ("pidgym.envs", "pidgym.tuning", "pidgym.rl", "pidgym.commands"),
-    "envs": ("pidgym.tuning", "pidgym.rl", "pidgym.commands"),
-    "tuning": ("pidgym.commands",),
-    "rl": ("pidgym.commands",),
+    "optimizers": UPPER
+    + PLANTS
+    + ("gymnasium", "pidgym.problems", "pidgym.sim", "pidgym.analysis", "pidgym.controllers"),
+    "controllers": UPPER
+    + PLANTS
+    + ("gymnasium", "pidgym.problems", "pidgym.sim", "pidgym.analysis"),
+    "sim": UPPER + PLANTS + ("gymnasium", "pidgym.problems", "pidgym.analysis"),
+    "analysis": UPPER + PLANTS + ("gymnasium", "pidgym.problems"),
+    "problems": UPPER + PLANTS,
+    "systems": ("pidgym.tuning", "pidgym.rl", "pidgym.commands"),
+    "envs": ("pidgym.tuning", "pidgym.rl", "pidgym.commands") + PLANTS,
+    "tuning": ("pidgym.commands",) + PLANTS,
+    "rl": ("pidgym.commands",) + PLANTS,
 }
 
 
@@ -234,10 +208,10 @@ def test_problems_are_picklable():
 
 
 def test_kernel_stamp_covers_every_kernel_module():
-    from pidgym import _jit
+    from pidgym import jit
 
-    mods = _jit.kernel_modules()
-    assert "trajectories/human_kernel.py" in mods  # inlined by sim/exo.py
+    mods = jit.kernel_modules()
+    assert "systems/exo/human_kernel.py" in mods  # inlined by systems/exo/simulate.py
     for path in PKG.rglob("*.py"):
         text = path.read_text(encoding="utf-8")
         if "@kernel" in text or "@parallel_kernel" in text:

@@ -17,7 +17,7 @@ from pidgym.cli import main
 from pidgym.errors import ConfigError
 from pidgym.options import Option
 from pidgym.problems import register_problem
-from pidgym.problems.delta import DeltaProblem
+from pidgym.systems.delta.problem import DeltaProblem
 from pidgym.tuning import RunSpec, run_tuning
 from pidgym.tuning.campaign import CampaignSpec, run_campaign
 from pidgym.tuning.campaign_spec import shipped_specs
@@ -113,7 +113,7 @@ def test_shipped_specs_are_valid():
     assert all(d.config[o]["pop_size"] == 50 for o in d.optimizers)
     assert d.claim["winner"] == "psode"
     try:
-        import pidgym.problems.exo_scenarios  # noqa: F401
+        import pidgym.systems.exo.scenarios  # noqa: F401
     except ImportError:
         return
     e = CampaignSpec.load("exo-paper")

@@ -6,8 +6,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pidgym.controllers.computed_torque import computed_torque
-from pidgym.plants.delta import DeltaParams, forward_dynamics
+from pidgym.systems.delta.computed_torque import computed_torque
+from pidgym.systems.delta.robot import DeltaParams, forward_dynamics
 
 
 @settings(max_examples=30, deadline=None)

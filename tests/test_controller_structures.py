@@ -11,7 +11,7 @@ from pidgym.controllers.pid import PAPER_GAINS, discretize
 from pidgym.controllers.structure_base import INPUTS, ControllerStructure
 from pidgym.controllers.structures import available_structures, get_structure
 from pidgym.errors import ConfigError, ShapeError, UnknownNameError
-from pidgym.problems.delta_episode import delta_space
+from pidgym.systems.delta.episode import delta_space
 
 PAPER_STD = [1853.4, 1073.7, 0.0413]
 KP, KI, KD = (float(np.ravel(a)[0]) for a in (PAPER_GAINS.kp, PAPER_GAINS.ki, PAPER_GAINS.kd))

@@ -3,7 +3,7 @@ time series only on request, memory flat in the batch size.
 
 Independent facts: the C library's ``sin``/``cos`` (``math``), numpy's own
 ``default_rng(seed).uniform`` stream, the previous one-row-at-a-time kernel
-(:func:`pidgym.sim.delta.simulate_delta_scalar`, pre-drawn noise) and the numpy metrics.
+(:func:`pidgym.systems.delta.simulate.simulate_delta_scalar`, pre-drawn noise) and the numpy metrics.
 """
 
 from __future__ import annotations
@@ -18,13 +18,13 @@ import textwrap
 import numpy as np
 import pytest
 
-from pidgym.plants.delta import DeltaParams, stack_params
-from pidgym.plants.sincos import sincos as _sincos
-from pidgym.problems.delta_episode import gains_from_vectors, numpy_tracking_metrics
-from pidgym.problems.delta_scenarios import make_scenario
-from pidgym.sim import delta as sd
-from pidgym.sim.delta_noise import pcg64_states, pcg64_uniform
-from pidgym.trajectories.delta_path import Waypoints
+from pidgym.sim.sincos import sincos as _sincos
+from pidgym.systems.delta import simulate as sd
+from pidgym.systems.delta.episode import gains_from_vectors, numpy_tracking_metrics
+from pidgym.systems.delta.noise import pcg64_states, pcg64_uniform
+from pidgym.systems.delta.path import Waypoints
+from pidgym.systems.delta.robot import DeltaParams, stack_params
+from pidgym.systems.delta.scenarios import make_scenario
 
 PATH = Waypoints(
     times=[0.0, 0.1, 0.2], points=[[0.0, 0.0, -0.508], [0.04, 0.0, -0.58], [0.0, 0.03, -0.55]]
@@ -126,7 +126,7 @@ _RSS_SCRIPT = textwrap.dedent(
     """
     import json, resource, sys
     import numpy as np
-    from pidgym.problems.delta import DeltaProblem
+    from pidgym.systems.delta.problem import DeltaProblem
     prob = DeltaProblem(scenario="robust")
     rng = np.random.default_rng(0)
     x0 = np.array([1853.4, 1073.7, 0.0413])
@@ -172,8 +172,9 @@ def test_row_loops_are_packed_simd(which):
             pytest.skip("no AVX2")
     import numba
 
-    from pidgym.sim import delta_block_control, delta_block_rk4
-    from pidgym.sim import delta_block_layout as lay
+    from pidgym.systems.delta import block_control as delta_block_control
+    from pidgym.systems.delta import block_layout as lay
+    from pidgym.systems.delta import block_rk4 as delta_block_rk4
 
     mod = delta_block_rk4 if which == "_accel_stage" else delta_block_control
     fn = numba.njit(error_model="numpy")(getattr(mod, which).py_func)

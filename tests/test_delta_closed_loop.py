@@ -7,11 +7,11 @@ import pytest
 
 from pidgym.controllers.pid import PIDGains
 from pidgym.errors import ConfigError
-from pidgym.problems.delta import DeltaProblem
-from pidgym.problems.delta_episode import DIVERGED_COST, evaluate_delta
-from pidgym.problems.delta_paper import PAPER_TABLES, paper_controllers
-from pidgym.problems.delta_scenarios import make_scenario
-from pidgym.sim.delta import simulate_delta
+from pidgym.systems.delta.episode import DIVERGED_COST, evaluate_delta
+from pidgym.systems.delta.paper import PAPER_TABLES, paper_controllers
+from pidgym.systems.delta.problem import DeltaProblem
+from pidgym.systems.delta.scenarios import make_scenario
+from pidgym.systems.delta.simulate import simulate_delta
 
 UNSTABLE = np.array([1e4, 0.01, 1e-4])  # Routh-unstable, closed-loop pole at +33.8 rad/s
 
@@ -138,7 +138,7 @@ def test_bad_gains_raise_clear_errors(short_path):
 
 
 def test_compiled_metrics_equal_the_numpy_reference(short_path):
-    from pidgym.problems.delta_episode import episode_metrics
+    from pidgym.systems.delta.episode import episode_metrics
 
     task = DeltaProblem(scenario="robust", waypoints=short_path)
     x = np.array([[1853.4, 1073.7, 0.0413], UNSTABLE, [583.42, 0.19369, 0.069431]])

@@ -19,8 +19,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from pidgym.errors import ParameterError, ShapeError, UnreachablePoseError
-from pidgym.plants import delta as dp
-from pidgym.plants.delta import DeltaParams
+from pidgym.systems.delta import robot as dp
+from pidgym.systems.delta.robot import DeltaParams
 
 P_I = DeltaParams.table_i()
 P_V = DeltaParams.table_v()
@@ -429,8 +429,8 @@ _REFERENCE_SCRIPT = textwrap.dedent(
     """
     import json, sys
     import numpy as np
-    from pidgym import _jit
-    from pidgym.plants import delta as dp
+    from pidgym import jit
+    from pidgym.systems.delta import robot as dp
     rng = np.random.default_rng(7)
     P = np.column_stack(
         [rng.uniform(-.25, .25, 8), rng.uniform(-.25, .25, 8), rng.uniform(-.8, -.5, 8)]
@@ -442,7 +442,7 @@ _REFERENCE_SCRIPT = textwrap.dedent(
     th[0] = [0.1, 0.2, 0.3]
     M, c, N = dp.dynamics_terms_k(th, w, pv)
     out = {
-        "compiled": _jit.is_compiled(),
+        "compiled": jit.is_compiled(),
         "ik": dp.ik_k(P, pv), "fk": dp.fk_k(th, pv), "J": dp.jacobian_k(th, pv),
         "jdqd": dp.jdot_qdot_k(th, w, pv), "M": M, "c": c, "N": N,
         "acc": dp.forward_dynamics_k(th, w, tau, pv),

@@ -12,15 +12,15 @@ import numpy as np
 import pytest
 
 from pidgym.errors import ConfigError
-from pidgym.plants.delta import ik_k, mass_matrix_k, stack_params
 from pidgym.problems import make_problem
-from pidgym.problems.delta_goals import (
+from pidgym.systems.delta.goals import (
     POSE_SAMPLES,
     loop_gain_factors,
     pose_gain_factors,
     pose_indices,
 )
-from pidgym.trajectories.delta_path import cartesian_reference
+from pidgym.systems.delta.path import cartesian_reference
+from pidgym.systems.delta.robot import ik_k, mass_matrix_k, stack_params
 
 
 def test_pose_indices():
@@ -78,7 +78,7 @@ def test_goal_worst_case_over_poses(models):
     X = p.space.sample(np.random.default_rng(3), 6)
     ms = p.goal_values(X, ["ms"], 0)["ms"]
     g = p.gains(X)
-    from pidgym.problems.delta_goals import frequency_goal_values
+    from pidgym.systems.delta.goals import frequency_goal_values
 
     ks = np.unique(np.round(loop_gain_factors(scs), 12))
     ref = frequency_goal_values(g.kp, g.ti, g.td, g.tf, p.spec, ["ms"], ks)["ms"]

@@ -7,10 +7,10 @@ import pytest
 
 from pidgym.controllers.pid import PAPER_GAINS, PIDGains
 from pidgym.errors import ConfigError
-from pidgym.plants.delta import stack_params
-from pidgym.problems.delta_scenarios import make_scenario
-from pidgym.sim.delta import simulate_delta
-from pidgym.sim.delta_structure import simulate_delta_structure
+from pidgym.systems.delta.robot import stack_params
+from pidgym.systems.delta.scenarios import make_scenario
+from pidgym.systems.delta.simulate import simulate_delta
+from pidgym.systems.delta.structure_loop import simulate_delta_structure
 
 KP, KI, KD = (float(np.ravel(a)[0]) for a in (PAPER_GAINS.kp, PAPER_GAINS.ki, PAPER_GAINS.kd))
 UNSTABLE = [1e4, 1e4 / 0.01, 1.0, 1e4 * 1e-4, 1.0]  # Routh-unstable PID as a FOPID row
@@ -96,10 +96,10 @@ def test_bad_calls_raise_clearly(short_path):
 _PURE_SCRIPT = """
 import json, sys
 import numpy as np
-from pidgym import _jit
-from pidgym.problems.delta_scenarios import make_scenario
-from pidgym.sim.delta_structure import simulate_delta_structure
-from pidgym.trajectories.delta_path import Waypoints
+from pidgym import jit
+from pidgym.systems.delta.scenarios import make_scenario
+from pidgym.systems.delta.structure_loop import simulate_delta_structure
+from pidgym.systems.delta.path import Waypoints
 
 wp = Waypoints.from_array(np.array([[0.0, 0.0, 0.0, -0.508], [0.15, 0.05, 0.0, -0.56]]))
 base = make_scenario("robust", waypoints=wp, disturbance_window=(0.0, 1.0), delay_steps=1)
@@ -107,7 +107,7 @@ sc = make_scenario(
     "robust", waypoints=wp, disturbance_window=(0.0, 1.0), delay_steps=1,
     plant=base.plant.replace(torque_limit=4.0),
 )
-out = {"compiled": _jit.is_compiled()}
+out = {"compiled": jit.is_compiled()}
 rows = [[1853.4, 1.7262, 0.9, 76.55, 1.1], [1853.4, 1.7262, 1.0, 76.55, 1.0]]
 r = simulate_delta_structure("fopid", rows, [sc, base], [1, 2], parallel=False)
 out["fopid"] = np.nan_to_num(r.theta, nan=-99.0).tolist()
@@ -146,9 +146,9 @@ def test_compiled_structure_loop_equals_the_plain_numpy_reference():
 
 
 def test_achieved_command_inverts_the_computed_torque():
-    from pidgym.controllers.computed_torque import ctc_row
-    from pidgym.plants.delta import DeltaParams
-    from pidgym.sim.delta_structure import achieved_command_row
+    from pidgym.systems.delta.computed_torque import ctc_row
+    from pidgym.systems.delta.robot import DeltaParams
+    from pidgym.systems.delta.structure_loop import achieved_command_row
 
     pv = stack_params([DeltaParams.table_i()], 1)
     rng = np.random.default_rng(5)

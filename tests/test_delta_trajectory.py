@@ -8,22 +8,22 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pidgym.errors import ShapeError, TrajectoryError, UnknownNameError, UnreachablePoseError
-from pidgym.plants import delta as dp
-from pidgym.plants.delta import DeltaParams
-from pidgym.trajectories.delta_path import (
-    JointReference,
-    Waypoints,
-    cartesian_jerk,
-    cartesian_reference,
-    joint_reference,
-)
-from pidgym.trajectories.motion_laws import (
+from pidgym.systems.delta import robot as dp
+from pidgym.systems.delta.motion_laws import (
     MTA_PEAK_ACCEL,
     MTA_PEAK_JERK,
     get_motion_law,
     min_jerk,
     mta,
 )
+from pidgym.systems.delta.path import (
+    JointReference,
+    Waypoints,
+    cartesian_jerk,
+    cartesian_reference,
+    joint_reference,
+)
+from pidgym.systems.delta.robot import DeltaParams
 
 P_I = DeltaParams.table_i()
 WP = Waypoints.table_iii()

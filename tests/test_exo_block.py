@@ -12,18 +12,18 @@ import sys
 import numpy as np
 import pytest
 
-from pidgym._jit import is_compiled
-from pidgym.controllers.exo_pid import PAPER_ZN_GAINS, ExoPIDConfig
-from pidgym.plants.sincos import sincos_array
-from pidgym.problems.exo_scenarios import DEFAULT, DIVERGENCE_PENALTY, PAPER, episode_cost
-from pidgym.sim.exo import simulate_exo
-from pidgym.sim.exo_block_layout import BLK, block_size
-from pidgym.trajectories.human import (
+from pidgym.jit import is_compiled
+from pidgym.sim.sincos import sincos_array
+from pidgym.systems.exo.block_layout import BLK, block_size
+from pidgym.systems.exo.human import (
     MinimumJerkMotion,
     SinusoidMotion,
     SmoothStepMotion,
     StepMotion,
 )
+from pidgym.systems.exo.pid import PAPER_ZN_GAINS, ExoPIDConfig
+from pidgym.systems.exo.scenarios import DEFAULT, DIVERGENCE_PENALTY, PAPER, episode_cost
+from pidgym.systems.exo.simulate import simulate_exo
 
 Q0 = (0.3, 0.8)
 
@@ -111,9 +111,9 @@ _SCRIPT = """
 import json, numpy as np, sys
 sys.path.insert(0, {tests!r})
 from test_exo_block import _mixed_batch
-from pidgym.problems.exo_scenarios import episode_cost
-from pidgym.sim.exo import simulate_exo
-from pidgym.sim.exo_segment import ExoSegments
+from pidgym.systems.exo.scenarios import episode_cost
+from pidgym.systems.exo.simulate import simulate_exo
+from pidgym.systems.exo.segment import ExoSegments
 g, params, ctl, motions = _mixed_batch(6)
 r = simulate_exo(g, params, ctl, motions, t_end=0.04, dt=1e-4, record_dt=1e-3, err_lim=0.3)
 kw = dict(t_end=0.04, dt=1e-4, record_dt=1e-3, err_lim=0.3)
@@ -168,8 +168,8 @@ def test_row_loop_is_packed_simd():
             pytest.skip("no AVX2")
     import numba
 
-    from pidgym.sim import exo_block_layout as lay
-    from pidgym.sim import exo_block_rhs as er
+    from pidgym.systems.exo import block_layout as lay
+    from pidgym.systems.exo import block_rhs as er
 
     @numba.njit(error_model="numpy")
     def stage(n, W):

@@ -12,8 +12,8 @@ import pytest
 import pidgym  # noqa: F401  (registers the environments)
 from pidgym.cli import main
 from pidgym.errors import ConfigError, UnknownNameError
-from pidgym.problems.exo import ExoProblem
-from pidgym.problems.exo_scenarios import (
+from pidgym.systems.exo.problem import ExoProblem
+from pidgym.systems.exo.scenarios import (
     DEFAULT,
     PAPER,
     PRESETS,

@@ -16,18 +16,18 @@ import control
 import numpy as np
 import pytest
 
-from pidgym.controllers.exo_linear import (
+from pidgym.errors import ConfigError
+from pidgym.systems.exo.frequency import (
     closed_loop_matrix,
     exo_loop_figures,
     to_control,
 )
-from pidgym.controllers.exo_pid import PAPER_ZN_GAINS, ExoPIDConfig
-from pidgym.errors import ConfigError
-from pidgym.plants.exo_linear import exo_rhs, linearize_exo, small_signal_pv
-from pidgym.plants.exoskeleton import jacobian, mass_matrix, with_payload
-from pidgym.problems.exo_frequency import frequency_goal_values
-from pidgym.problems.exo_goals import FREQUENCY_GOALS
-from pidgym.problems.exo_scenarios import DEFAULT, PAPER
+from pidgym.systems.exo.frequency_goals import frequency_goal_values
+from pidgym.systems.exo.goals import FREQUENCY_GOALS
+from pidgym.systems.exo.linear_model import exo_rhs, linearize_exo, small_signal_pv
+from pidgym.systems.exo.pid import PAPER_ZN_GAINS, ExoPIDConfig
+from pidgym.systems.exo.robot import jacobian, mass_matrix, with_payload
+from pidgym.systems.exo.scenarios import DEFAULT, PAPER
 
 GAINS = np.array(
     [
@@ -198,7 +198,7 @@ def test_sampled_controller_is_refused():
 
 def test_goal_values_worst_joint_and_model_set():
     from pidgym.problems import make_problem
-    from pidgym.problems.exo_sim import params_for
+    from pidgym.systems.exo.simulate_contexts import params_for
 
     prob = make_problem("exo", goals="ms<=1.6", objectives="pm,ms", model_set="interface")
     vals = prob.goal_values(GAINS, list(FREQUENCY_GOALS))
@@ -230,10 +230,10 @@ def test_linear_closed_loop_reproduces_small_step_simulation():
     derivative) follows the linear closed loop ``[x; x_c]' = A_cl [x; x_c] + B_cl δ``."""
     from scipy.linalg import expm
 
-    from pidgym.controllers.exo_linear import controller_matrices
-    from pidgym.problems.exo_goals import interaction_series
-    from pidgym.problems.exo_scenarios import ExoContext
-    from pidgym.problems.exo_sim import params_for, simulate_contexts
+    from pidgym.systems.exo.frequency import controller_matrices
+    from pidgym.systems.exo.goals import interaction_series
+    from pidgym.systems.exo.scenarios import ExoContext
+    from pidgym.systems.exo.simulate_contexts import params_for, simulate_contexts
 
     g = np.array([[0.5, 1.0, 0.01, 0.5, 1.0, 0.01]])
     delta = np.array([1e-4, -0.6e-4])

@@ -11,9 +11,9 @@ import pytest
 
 from pidgym.errors import ConfigError
 from pidgym.problems import make_problem
-from pidgym.problems.exo_goals import EXO_GOAL_NAMES, MODEL_SETS
-from pidgym.problems.exo_scenarios import paper_zn_gains
 from pidgym.problems.model_sets import aggregate
+from pidgym.systems.exo.goals import EXO_GOAL_NAMES, MODEL_SETS
+from pidgym.systems.exo.scenarios import paper_zn_gains
 
 ZN = paper_zn_gains()
 X2 = np.vstack([ZN, ZN * [1.5, 1.0, 0.8, 1.5, 1.0, 0.8]])
@@ -100,7 +100,7 @@ def test_one_model_set_equals_the_nominal_evaluation():
 
 
 def test_model_values_equal_direct_evaluations_and_aggregates(monkeypatch):
-    import pidgym.problems.exo as exo_mod
+    import pidgym.systems.exo.problem as exo_mod
 
     p = make_problem("exo", model_set="interface", objectives="iae")
     calls = []

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from pidgym.errors import ShapeError, TrajectoryError
-from pidgym.trajectories.human import (
+from pidgym.systems.exo.human import (
     MinimumJerkMotion,
     SampledMotion,
     SinusoidMotion,

@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pidgym.errors import ParameterError, ShapeError
-from pidgym.plants import exoskeleton as ex
-from pidgym.plants.exoskeleton import ExoParams
+from pidgym.systems.exo import robot as ex
+from pidgym.systems.exo.robot import ExoParams
 
 P = ExoParams()
 angles = st.floats(-2.5, 2.5, allow_nan=False)

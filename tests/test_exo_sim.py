@@ -13,13 +13,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pidgym.controllers.exo_pid import PAPER_ZN_GAINS, ExoPIDConfig, check_gains
 from pidgym.errors import ConfigError, GainError, ShapeError
-from pidgym.plants.exoskeleton import ExoParams
-from pidgym.problems.exo import ExoProblem
-from pidgym.problems.exo_scenarios import DEFAULT, PAPER
-from pidgym.sim.exo import closed_loop_rhs, initial_state, simulate_exo
-from pidgym.trajectories.human import SinusoidMotion, SmoothStepMotion, StepMotion, pack_motions
+from pidgym.systems.exo.human import SinusoidMotion, SmoothStepMotion, StepMotion, pack_motions
+from pidgym.systems.exo.pid import PAPER_ZN_GAINS, ExoPIDConfig, check_gains
+from pidgym.systems.exo.problem import ExoProblem
+from pidgym.systems.exo.robot import ExoParams
+from pidgym.systems.exo.scenarios import DEFAULT, PAPER
+from pidgym.systems.exo.simulate import closed_loop_rhs, initial_state, simulate_exo
 
 Q0 = (0.3, 0.8)
 
@@ -180,10 +180,10 @@ def test_bad_input_raises():
 
 _PURE_SCRIPT = """
 import json, numpy as np
-from pidgym.controllers.exo_pid import PAPER_ZN_GAINS, ExoPIDConfig
-from pidgym.problems.exo_scenarios import DEFAULT, PAPER
-from pidgym.sim.exo import simulate_exo
-from pidgym.trajectories.human import SinusoidMotion, MinimumJerkMotion, StepMotion, SampledMotion
+from pidgym.systems.exo.pid import PAPER_ZN_GAINS, ExoPIDConfig
+from pidgym.systems.exo.scenarios import DEFAULT, PAPER
+from pidgym.systems.exo.simulate import simulate_exo
+from pidgym.systems.exo.human import SinusoidMotion, MinimumJerkMotion, StepMotion, SampledMotion
 t = np.linspace(0, 0.05, 11)
 motions = [SinusoidMotion((0.3, 0.8), 0.5, 0.5),
            MinimumJerkMotion([[0.3, 0.8], [0.5, 1.0], [0.2, 0.9]], [0.02, 0.02], 0.005),

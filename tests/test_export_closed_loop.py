@@ -1,7 +1,7 @@
 """The exported controllers run the Delta robot's closed loop exactly like pidgym's simulation.
 
 A Python-level driver steps the *same* plant model sample by sample, calling the kernels that
-:func:`pidgym.sim.delta_row.simulate_row_k` inlines (``ctc_row`` for eq. 18, ``_rk4_row`` for the
+:func:`pidgym.systems.delta.row.simulate_row_k` inlines (``ctc_row`` for eq. 18, ``_rk4_row`` for the
 RK4 sub-steps, ``_clip_row`` for the torque limit, ``disturbance_table_k`` and
 ``draw_noise``), with the PID part supplied by a pluggable controller:
 
@@ -13,7 +13,7 @@ RK4 sub-steps, ``_clip_row`` for the torque limit, ``disturbance_table_k`` and
    fed the unsaturated torque through ``report``.
 
 Each run is compared with ``simulate_delta`` on the logs (1e-9 relative) and on the episode
-cost of :func:`pidgym.problems.delta_episode.delta_episode_cost`. The scenarios cover the
+cost of :func:`pidgym.systems.delta.episode.delta_episode_cost`. The scenarios cover the
 nominal and robust presets (noise seed fixed, disturbance window included: the driver runs the full
 10 s episode), a torque limit low enough for the anti-windup to act, and a one-sample delay.
 """
@@ -33,21 +33,21 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pidgym.controllers.computed_torque import ctc_row
 from pidgym.controllers.export import DiscreteController, export_controller
 from pidgym.controllers.pid import PAPER_GAINS, REF2_PRINTED, DiscretePID, PIDGains
-from pidgym.plants.delta import I_TAU, stack_params
-from pidgym.plants.delta_dynamics import _clip_row
-from pidgym.problems.delta_episode import delta_episode_cost, episode_metrics
-from pidgym.problems.delta_scenarios import make_scenario
-from pidgym.sim.delta import (
+from pidgym.systems.delta.computed_torque import ctc_row
+from pidgym.systems.delta.dynamics import _clip_row
+from pidgym.systems.delta.episode import delta_episode_cost, episode_metrics
+from pidgym.systems.delta.rk4 import _rk4_row
+from pidgym.systems.delta.robot import I_TAU, stack_params
+from pidgym.systems.delta.scenarios import make_scenario
+from pidgym.systems.delta.simulate import (
     DeltaRun,
     disturbance_table_k,
     draw_noise,
     reference_for,
     simulate_delta,
 )
-from pidgym.sim.delta_rk4 import _rk4_row
 
 RTOL = 1e-9
 SEED = 7
@@ -60,7 +60,7 @@ def drive(controller, scenario, seed: int, n_samples: int | None = None) -> Delt
 
     ``controller.step(e)`` gets the three joint errors (rad) and returns the three PID
     outputs (rad/s²); ``controller.report(tau)`` then gets the unsaturated applied torques
-    (N·m). Mirrors :func:`pidgym.sim.delta_row.simulate_row_k` line by line.
+    (N·m). Mirrors :func:`pidgym.systems.delta.row.simulate_row_k` line by line.
     """
     ref = reference_for(scenario)
     nt_full = len(ref)

@@ -1,7 +1,7 @@
 """Exported FOPID, 2-DOF PID and ADRC run the Delta closed loop like ``simulate_delta_structure``.
 
 A Python driver steps the *same* plant sample by sample with the kernels that
-:func:`pidgym.sim.delta_structure.simulate_structure_row_k` inlines (``ctc_row``, ``_rk4_row``,
+:func:`pidgym.systems.delta.structure_loop.simulate_structure_row_k` inlines (``ctc_row``, ``_rk4_row``,
 ``_clip_row``, ``achieved_command_row``, ``disturbance_table_k``, ``draw_noise``), the
 controller being pluggable and called in the exported calling sequence::
 
@@ -17,7 +17,7 @@ controller being pluggable and called in the exported calling sequence::
    generated Python module, built by :func:`pidgym.controllers.export.structure_controller`.
 
 Each run is compared with the simulation on θ, τ (1e-9 relative) and the episode cost of
-:func:`pidgym.problems.delta_episode.delta_episode_cost`. Scenario: the robust preset (noise
+:func:`pidgym.systems.delta.episode.delta_episode_cost`. Scenario: the robust preset (noise
 seed fixed) on a 1 s path with the sinusoidal disturbance moved into it (0.3-0.8 s), and the
 same with a 4 N·m torque limit so that the anti-windup (FOPID, 2-DOF PID) and the
 saturated-command feedback of ADRC's observer act.
@@ -32,7 +32,6 @@ import numpy as np
 import pytest
 from test_export_closed_loop import CC, CController, advance_plant, load_python
 
-from pidgym.controllers.computed_torque import ctc_row
 from pidgym.controllers.export import (
     DiscreteController,
     controller_from_best,
@@ -43,12 +42,14 @@ from pidgym.controllers.export.api import record_structure
 from pidgym.controllers.structure_base import INPUTS
 from pidgym.controllers.structures import get_structure
 from pidgym.errors import ConfigError
-from pidgym.plants.delta import I_TAU, stack_params
-from pidgym.plants.delta_dynamics import _clip_row
-from pidgym.problems.delta_episode import delta_episode_cost, episode_metrics
-from pidgym.problems.delta_scenarios import make_scenario
-from pidgym.sim.delta import DeltaRun, disturbance_table_k, draw_noise, reference_for
-from pidgym.sim.delta_structure import (
+from pidgym.systems.delta.computed_torque import ctc_row
+from pidgym.systems.delta.dynamics import _clip_row
+from pidgym.systems.delta.episode import delta_episode_cost, episode_metrics
+from pidgym.systems.delta.path import Waypoints
+from pidgym.systems.delta.robot import I_TAU, stack_params
+from pidgym.systems.delta.scenarios import make_scenario
+from pidgym.systems.delta.simulate import DeltaRun, disturbance_table_k, draw_noise, reference_for
+from pidgym.systems.delta.structure_loop import (
     _ctrl_init,
     _ctrl_output,
     _ctrl_update,
@@ -56,7 +57,6 @@ from pidgym.sim.delta_structure import (
     achieved_command_row,
     simulate_delta_structure,
 )
-from pidgym.trajectories.delta_path import Waypoints
 
 RTOL = 1e-9
 SEED = 11
@@ -87,7 +87,7 @@ def _cost(run: DeltaRun, sc) -> float:
 # ----------------------------------------------------------------------------- driver
 def drive(controller, scenario, seed: int, achieved: bool = True) -> DeltaRun:
     """Step the Delta loop of ``scenario`` with ``controller`` (module docstring); mirrors
-    :func:`pidgym.sim.delta_structure.simulate_structure_row_k` line by line.
+    :func:`pidgym.systems.delta.structure_loop.simulate_structure_row_k` line by line.
     ``achieved=False`` feeds back the unclipped ``u_cmd`` even while a torque saturates."""
     ref = reference_for(scenario)
     nt = len(ref)

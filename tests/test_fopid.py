@@ -8,8 +8,6 @@ import pytest
 from scipy import optimize, signal
 
 from pidgym.controllers.fopid import FOPID
-from pidgym.controllers.fopid_frequency import closed_loop_poles_fopid, monje_evaluate_fopid
-from pidgym.controllers.frequency import monje_evaluate
 from pidgym.controllers.oustaloup import (
     accuracy_band,
     default_band,
@@ -20,6 +18,8 @@ from pidgym.controllers.oustaloup import (
 from pidgym.controllers.pid import PAPER_GAINS, REF2_PRINTED, PIDGains, discretize
 from pidgym.controllers.structure_base import ss_response
 from pidgym.errors import ConfigError, GainError
+from pidgym.systems.delta.monje import monje_evaluate
+from pidgym.systems.delta.monje_structures import closed_loop_poles_fopid, monje_evaluate_fopid
 
 ALPHAS = np.array([-0.9, -0.6, -0.3, -0.1, 0.1, 0.3, 0.6, 0.9])
 
@@ -184,7 +184,7 @@ def test_bad_fopid_input_raises_clear_errors():
 
 
 def test_monje_dispatch_by_structure():
-    from pidgym.controllers.fopid_frequency import monje_evaluate_structure
+    from pidgym.systems.delta.monje_structures import monje_evaluate_structure
 
     std = monje_evaluate_structure("pid", [[1853.4, 1073.7, 0.0413]])
     ref = monje_evaluate([1853.4], [1073.7], [0.0413])

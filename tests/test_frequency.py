@@ -11,7 +11,16 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pidgym.controllers.frequency import (
+from pidgym.controllers.pid import (
+    PAPER_GAINS,
+    PAPER_GAINS_TD10,
+    REF2_PRINTED,
+    PIDGains,
+    ref2_gains,
+    tf_eq23,
+)
+from pidgym.errors import ConfigError, GainError, ShapeError
+from pidgym.systems.delta.monje import (
     VIOLATION_NAMES,
     MonjeResult,
     MonjeSpec,
@@ -24,15 +33,6 @@ from pidgym.controllers.frequency import (
     routh_stable,
     sampled_margins,
 )
-from pidgym.controllers.pid import (
-    PAPER_GAINS,
-    PAPER_GAINS_TD10,
-    REF2_PRINTED,
-    PIDGains,
-    ref2_gains,
-    tf_eq23,
-)
-from pidgym.errors import ConfigError, GainError, ShapeError
 
 
 def one(g: PIDGains, spec: MonjeSpec | None = None) -> dict:
@@ -345,7 +345,7 @@ def test_numpy_equals_python_control_with_free_tf():
 
 
 def test_frequency_figures_are_written(tmp_path):
-    from pidgym.viz import plot_frequency_figures, plot_loop_bode
+    from pidgym.systems.delta.frequency_plots import plot_frequency_figures, plot_loop_bode
 
     paths = plot_frequency_figures(
         {"paper": PAPER_GAINS, "ref. [2]": REF2_PRINTED}, tmp_path, prefix="delta_"

@@ -10,10 +10,8 @@ import control
 import numpy as np
 import pytest
 
-from pidgym.controllers.frequency import MonjeSpec
 from pidgym.errors import ConfigError
 from pidgym.problems import make_problem
-from pidgym.problems.delta_goals import FREQUENCY_GOALS, frequency_goal_values
 from pidgym.problems.goals import (
     GOALS,
     UNDEFINED_LOSS,
@@ -23,6 +21,8 @@ from pidgym.problems.goals import (
     parse_goals,
     parse_objectives,
 )
+from pidgym.systems.delta.goals import FREQUENCY_GOALS, frequency_goal_values
+from pidgym.systems.delta.monje import MonjeSpec
 
 SPEC = MonjeSpec()
 

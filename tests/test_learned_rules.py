@@ -7,9 +7,9 @@ import pytest
 
 from pidgym.envs.gain_env import GainTuningEnv
 from pidgym.problems import make_problem
-from pidgym.problems.foptd_rule import EXCLUSION, K_RANGE, TAR_RANGE, TAU_RANGE, FOPTDPlant
-from pidgym.problems.loop_eval import evaluate_loop
-from pidgym.problems.loop_spec import loop_from_tf
+from pidgym.systems.loop.evaluate import evaluate_loop
+from pidgym.systems.loop.foptd_rule import EXCLUSION, K_RANGE, TAR_RANGE, TAU_RANGE, FOPTDPlant
+from pidgym.systems.loop.spec import loop_from_tf
 
 
 def test_gymnasium_and_sb3_checkers_pass():
@@ -65,7 +65,7 @@ def test_ms_penalty_and_instability():
 def test_pid_normalisation_and_pi_limit():
     # PID: kd_n = K kd/(L+T) and Tf = TF_N (L+T) make the physical loop the normalised one in
     # time t/(L+T): IAE = K (L+T) IAE_n, same Ms; with kd = 0 the PID is the PI exactly
-    from pidgym.problems.foptd_rule import TF_N
+    from pidgym.systems.loop.foptd_rule import TF_N
 
     p = make_problem("foptd-rule", structure="pid")
     assert p.space.names == ("kp_n", "ki_n", "kd_n") and p.space.dim == 3

@@ -6,14 +6,14 @@ import control
 import numpy as np
 import pytest
 
-from pidgym.controllers.loop_analysis import analyze_loop, closed_loop_spectral_radius
+from pidgym.analysis.loop_analysis import analyze_loop, closed_loop_spectral_radius
+from pidgym.analysis.lti import as_lti_plant, discretize
 from pidgym.controllers.loop_pid import (
     LoopPIDConfig,
     controller_response,
     discrete_controller_response,
     parallel_gains,
 )
-from pidgym.plants.lti import as_lti_plant, discretize
 
 G4 = control.tf([1.0], [1.0, 4.0, 6.0, 4.0, 1.0])
 SCHUR_CASES = [  # (plant, dead time s, period s, filter, structure)
@@ -118,8 +118,8 @@ def test_sampled_loop_matches_python_control_discrete_margins(flt):
 
 
 def test_spectral_radius_with_fractional_delay_decides_divergence():
-    from pidgym.plants.lti import stack_discrete
-    from pidgym.sim.loop import simulate_loop
+    from pidgym.analysis.lti import stack_discrete
+    from pidgym.systems.loop.simulate import simulate_loop
 
     h = 0.05
     cfg = LoopPIDConfig("pi", period=h)
@@ -169,7 +169,7 @@ def test_a_row_alone_equals_the_same_row_in_a_batch():
 
 def _chi_by_numpy_polynomials(d, G, cfg):
     """χ(z) row by row with numpy's polynomial arithmetic (descending powers), ascending out."""
-    from pidgym.controllers.loop_stability import plant_polynomials
+    from pidgym.analysis.stability import plant_polynomials
 
     num_p, den_p = plant_polynomials(d)
     h, m = d.h, d.m
@@ -195,7 +195,7 @@ def _chi_by_numpy_polynomials(d, G, cfg):
     [*SCHUR_CASES, (control.tf([2.0], [1.0, 0.0]), 0.0, 0.05, "output", "pid")],
 )
 def test_batched_characteristic_polynomial_equals_row_by_row_numpy(plant, L, h, flt, structure):
-    from pidgym.controllers.loop_stability import characteristic_polynomial
+    from pidgym.analysis.stability import characteristic_polynomial
 
     cfg = LoopPIDConfig(structure, filter=flt, tf=0.1, period=h)
     X = np.random.default_rng(1).uniform(0.0, 3.0, (40, 2 if structure == "pi" else 3))
@@ -213,7 +213,7 @@ def test_batched_characteristic_polynomial_equals_row_by_row_numpy(plant, L, h, 
     SCHUR_CASES,
 )
 def test_schur_cohn_radius_equals_the_eigenvalue_radius(plant, L, h, flt, structure):
-    from pidgym.controllers.loop_stability import characteristic_polynomial
+    from pidgym.analysis.stability import characteristic_polynomial
 
     cfg = LoopPIDConfig(structure, filter=flt, tf=0.1, period=h)
     X = np.random.default_rng(0).uniform(0.05, 2.0, (30, 2 if structure == "pi" else 3))
@@ -238,7 +238,7 @@ def test_schur_cohn_radius_equals_the_eigenvalue_radius(plant, L, h, flt, struct
 def test_cached_plant_side_gives_the_uncached_figures():
     """The default grid and plant response are cached per plant: same numbers as passing the
     grid explicitly (uncached path), on the first and on a repeated call."""
-    from pidgym.controllers.loop_analysis import frequency_grid
+    from pidgym.analysis.loop_analysis import frequency_grid
 
     cfg = LoopPIDConfig("pid", filter="derivative", tf=0.1, period=0.02)
     plant = as_lti_plant(G4, delay=0.73)

@@ -8,7 +8,7 @@ import pytest
 
 from pidgym.errors import ConfigError
 from pidgym.problems import make_problem
-from pidgym.problems.loop import loop_problem
+from pidgym.systems.loop.problem import loop_problem
 
 G3 = control.tf([1.0], [1.0, 3.0, 3.0, 1.0])
 

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 import scipy.signal
 
+from pidgym.analysis.lti import LTIPlant, as_lti_plant, discretize, stack_discrete
 from pidgym.errors import ConfigError, ShapeError
-from pidgym.plants.lti import LTIPlant, as_lti_plant, discretize, stack_discrete
 
 G4 = control.tf([1.0], [1.0, 4.0, 6.0, 4.0, 1.0])  # 1/(s+1)^4
 W = np.logspace(-2, 2, 37)

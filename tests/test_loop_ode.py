@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
+from pidgym.analysis.lti import discretize, stack_discrete
 from pidgym.controllers.loop_pid import LoopPIDConfig, parallel_gains
 from pidgym.errors import ConfigError, ShapeError
-from pidgym.plants.examples import ORIFICE_AREA, PUMP_GAIN, TANK_AREA, G, two_tank
-from pidgym.plants.lti import discretize, stack_discrete
-from pidgym.plants.ode import ODEPlant, linearize, operating_point
-from pidgym.sim.loop import simulate_loop
-from pidgym.sim.ode_loop import last_backend, simulate_ode_loop
+from pidgym.systems.loop.ode_examples import ORIFICE_AREA, PUMP_GAIN, TANK_AREA, G, two_tank
+from pidgym.systems.loop.ode_plant import ODEPlant, linearize, operating_point
+from pidgym.systems.loop.ode_simulate import last_backend, simulate_ode_loop
+from pidgym.systems.loop.simulate import simulate_loop
 
 A2 = np.array([[-0.5, 1.0], [-1.0, -0.7]])
 B2 = np.array([0.0, 2.0])

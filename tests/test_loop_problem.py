@@ -14,7 +14,7 @@ import pidgym  # noqa: F401  (registers the environments)
 from pidgym.cli import main
 from pidgym.optimizers import available_optimizers, minimize
 from pidgym.problems import make_problem
-from pidgym.problems.loop import loop_problem
+from pidgym.systems.loop.problem import loop_problem
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "docs" / "examples" / "loop_4th_order.toml"
 

@@ -12,10 +12,10 @@ import control
 import numpy as np
 import pytest
 
+from pidgym.analysis.lti import as_lti_plant, discretize, stack_discrete
 from pidgym.controllers.loop_pid import LoopPIDConfig, parallel_gains
 from pidgym.errors import GainError, ShapeError
-from pidgym.plants.lti import as_lti_plant, discretize, stack_discrete
-from pidgym.sim.loop import noise_matrix, simulate_loop
+from pidgym.systems.loop.simulate import noise_matrix, simulate_loop
 
 G4 = control.tf([1.0], [1.0, 4.0, 6.0, 4.0, 1.0])
 
@@ -173,10 +173,10 @@ _SCRIPT = textwrap.dedent(
     """
     import json
     import control, numpy as np
-    from pidgym import _jit
+    from pidgym import jit
     from pidgym.controllers.loop_pid import LoopPIDConfig, parallel_gains
-    from pidgym.plants.lti import as_lti_plant, discretize, stack_discrete
-    from pidgym.sim.loop import noise_matrix, simulate_loop
+    from pidgym.analysis.lti import as_lti_plant, discretize, stack_discrete
+    from pidgym.systems.loop.simulate import noise_matrix, simulate_loop
     G4 = control.tf([1.0], [1.0, 4.0, 6.0, 4.0, 1.0])
     h = 0.05
     cfg = LoopPIDConfig("pid", filter="output", tf=0.2, period=h, b=0.5, c=0.3,
@@ -185,9 +185,9 @@ _SCRIPT = textwrap.dedent(
     st = stack_discrete([discretize(as_lti_plant(G4, delay=0.33), h)])
     r = simulate_loop(st, parallel_gains(cfg, X), cfg, 20.0, setpoint=1.0, load=0.5,
                       noise=noise_matrix([1, 2, 3], 400, 0.01), record=True, y_bound=50.0)
-    from pidgym.controllers.loop_analysis import analyze_loop
+    from pidgym.analysis.loop_analysis import analyze_loop
     a = analyze_loop(as_lti_plant(G4, delay=0.33), parallel_gains(cfg, X), cfg, n_grid=300)
-    print(json.dumps({"compiled": _jit.is_compiled(),
+    print(json.dumps({"compiled": jit.is_compiled(),
                       "ms": [a.ms.tolist(), a.mt.tolist(), a.noise_gain.tolist(),
                              a.disk_margin.tolist(), a.ms_omega.tolist()],
                       "m": {k: np.nan_to_num(v.astype(float), nan=-99).tolist()

@@ -10,8 +10,8 @@ import pytest
 
 from pidgym.errors import ConfigError
 from pidgym.optimizers import SearchSpace
-from pidgym.problems.loop_eval import PENALTY, evaluate_loop, space, violation_names
-from pidgym.problems.loop_spec import load_loop_spec, loop_from_tf, parse_loop_spec
+from pidgym.systems.loop.evaluate import PENALTY, evaluate_loop, space, violation_names
+from pidgym.systems.loop.spec import load_loop_spec, loop_from_tf, parse_loop_spec
 
 EXAMPLE = """
 [plant]
@@ -136,7 +136,7 @@ def test_diverged_rows_get_the_finite_penalty():
 
 
 def test_per_row_plants_and_noise_seeds():
-    from pidgym.plants.lti import as_lti_plant
+    from pidgym.analysis.lti import as_lti_plant
 
     G = control.tf([1], [1, 4, 6, 4, 1])
     spec = loop_from_tf(G, structure="pi", period=0.02, horizon=40.0, noise=0.01, ms_max=2.0)
@@ -161,12 +161,12 @@ def test_the_spec_file_in_docs_parses():
 
 
 def test_a_nonlinear_model_spec_is_evaluated_around_its_operating_point():
-    from pidgym.plants.examples import two_tank
-    from pidgym.plants.ode import linearize
+    from pidgym.systems.loop.ode_examples import two_tank
+    from pidgym.systems.loop.ode_plant import linearize
 
     text = """
     [plant]
-    model = "pidgym.plants.examples:two_tank"
+    model = "pidgym.systems.loop.ode_examples:two_tank"
     [controller]
     structure = "pi"
     period = 0.5
@@ -208,7 +208,7 @@ def test_a_discrete_plant_at_the_control_period_equals_its_continuous_original()
 
 
 def test_loop_fitness_draws_noise_seeds_from_the_generator():
-    from pidgym.problems.loop_eval import loop_fitness
+    from pidgym.systems.loop.evaluate import loop_fitness
 
     spec = loop_from_tf(control.tf([1], [1, 4, 6, 4, 1]), structure="pi", period=0.05,
                         horizon=20.0, noise=0.01, ms_max=1.4)  # fmt: skip

@@ -1,6 +1,6 @@
 """Acceptance: PSO-DE tunes user loops under an Ms limit to the independently found optimum.
 
-For each case the batched loop problem (:func:`pidgym.problems.loop_eval.loop_fitness`) is
+For each case the batched loop problem (:func:`pidgym.systems.loop.evaluate.loop_fitness`) is
 minimised with ``minimize(..., "psode", budget=3000, seed=0)`` over the default log box
 ``[1e-4, 1e4]`` per gain. The result is re-scored with an independent simulator: the
 *continuous* loop in python-control (``forced_response`` of the load response on a 5 ms grid,
@@ -18,8 +18,8 @@ import pytest
 import scipy.optimize
 
 from pidgym.optimizers import minimize
-from pidgym.problems.loop_eval import loop_fitness, space
-from pidgym.problems.loop_spec import loop_from_tf
+from pidgym.systems.loop.evaluate import loop_fitness, space
+from pidgym.systems.loop.spec import loop_from_tf
 
 G4 = control.tf([1.0], [1.0, 4.0, 6.0, 4.0, 1.0])
 G1 = control.tf([1.0], [1.0, 1.0])

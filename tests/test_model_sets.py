@@ -10,13 +10,13 @@ import pytest
 
 from pidgym.errors import ConfigError, ShapeError
 from pidgym.problems import make_problem
-from pidgym.problems.delta_goals import (
+from pidgym.problems.model_sets import ModelSet, aggregate
+from pidgym.systems.delta.goals import (
     MODEL_SETS,
     POSE_SAMPLES,
     loop_gain_factors,
     model_scenarios,
 )
-from pidgym.problems.model_sets import ModelSet, aggregate
 
 L = np.array(
     [

@@ -23,9 +23,9 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
-from pidgym.controllers.frequency import MonjeResult, MonjeSpec, loop_response, monje_evaluate
 from pidgym.controllers.pid import tf_eq23
 from pidgym.errors import ConfigError
+from pidgym.systems.delta.monje import MonjeResult, MonjeSpec, loop_response, monje_evaluate
 
 
 def _population(seed: int, n: int, free_tf: bool) -> tuple[np.ndarray, ...]:
@@ -137,8 +137,8 @@ _SCRIPT = textwrap.dedent(
     import json, sys
     import numpy as np
     from dataclasses import fields
-    from pidgym import _jit
-    from pidgym.controllers.frequency import MonjeResult, MonjeSpec, loop_response, monje_evaluate
+    from pidgym import jit
+    from pidgym.systems.delta.monje import MonjeResult, MonjeSpec, loop_response, monje_evaluate
     rng = np.random.default_rng(99)
     n = 12
     kp = 10 ** rng.uniform(0, 4, n)
@@ -146,7 +146,7 @@ _SCRIPT = textwrap.dedent(
     td = 10 ** rng.uniform(-4, 0, n)
     tf = 10 ** rng.uniform(-5, -1, n)
     ti[0] = np.inf
-    out = {"compiled": _jit.is_compiled()}
+    out = {"compiled": jit.is_compiled()}
     for name, spec in (("lin", MonjeSpec()), ("log", MonjeSpec(measure="log"))):
         r = monje_evaluate(kp, ti, td, tf, spec=spec)
         for f in fields(MonjeResult):

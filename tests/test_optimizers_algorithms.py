@@ -362,7 +362,7 @@ def test_register_a_new_optimizer_without_touching_the_package() -> None:
 # ------------------------------------------------------------------ layering
 def test_optimizers_layer_imports_no_robot_code() -> None:
     root = Path(opts.__file__).parent
-    forbidden = ("pidgym.envs", "pidgym.plants", "pidgym.controllers", "pidgym.sim", "gymnasium")
+    forbidden = ("pidgym.envs", "pidgym.systems", "pidgym.controllers", "pidgym.sim", "gymnasium")
     for path in root.glob("*.py"):
         tree = ast.parse(path.read_text())
         for node in ast.walk(tree):

@@ -13,8 +13,6 @@ pytest.importorskip("stable_baselines3")
 import pidgym  # noqa: E402,F401  (registers the environments)
 from pidgym.cli import main  # noqa: E402
 from pidgym.errors import ConfigError  # noqa: E402
-from pidgym.problems.delta import DeltaProblem  # noqa: E402
-from pidgym.problems.exo import ExoProblem  # noqa: E402
 from pidgym.problems.heldout import heldout_noise_seeds  # noqa: E402
 from pidgym.rl.evaluate import (  # noqa: E402
     ScenarioSet,
@@ -24,6 +22,8 @@ from pidgym.rl.evaluate import (  # noqa: E402
 from pidgym.rl.policies import ContextTablePolicy, FixedGainsPolicy, SB3GainPolicy  # noqa: E402
 from pidgym.rl.train import TrainConfig, load_run, train  # noqa: E402
 from pidgym.rl.vecenv import BatchedGainVecEnv, make_vec_env  # noqa: E402
+from pidgym.systems.delta.problem import DeltaProblem  # noqa: E402
+from pidgym.systems.exo.problem import ExoProblem  # noqa: E402
 
 pytestmark = pytest.mark.rl
 
@@ -201,7 +201,7 @@ def test_train_rl_cli_writes_model_config_and_heldout(wp_csv, tmp_path):
 
 # ----------------------------------------------------------------------------- evaluator
 def test_fixed_gains_score_identically_to_pidgym_evaluate(wp_csv, tmp_path):
-    from pidgym.trajectories.delta_path import Waypoints
+    from pidgym.systems.delta.path import Waypoints
 
     task = DeltaProblem(scenario="robust", waypoints=Waypoints.from_csv(wp_csv))
     pol = FixedGainsPolicy(PAPER, task.space, label="paper")

@@ -13,7 +13,6 @@ from pidgym.cli import main  # noqa: E402
 from pidgym.errors import ConfigError  # noqa: E402
 from pidgym.optimizers import minimize  # noqa: E402
 from pidgym.problems.base import make_fitness  # noqa: E402
-from pidgym.problems.delta import DeltaProblem  # noqa: E402
 from pidgym.rl.compare import (  # noqa: E402
     CompareConfig,
     OptimizerRun,
@@ -23,6 +22,7 @@ from pidgym.rl.compare import (  # noqa: E402
     summarize,
 )
 from pidgym.rl.report import write_rl_report_section  # noqa: E402
+from pidgym.systems.delta.problem import DeltaProblem  # noqa: E402
 
 pytestmark = pytest.mark.rl
 

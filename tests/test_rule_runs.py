@@ -10,9 +10,9 @@ import pytest
 from pidgym.cli import main
 from pidgym.controllers.tuning_rules import apply_rule
 from pidgym.errors import ConfigError
-from pidgym.plants import ah_batch
 from pidgym.problems import make_problem
-from pidgym.problems.loop_eval import evaluate_loop
+from pidgym.systems.loop import ah_batch
+from pidgym.systems.loop.evaluate import evaluate_loop
 from pidgym.tuning.rules import run_rule
 
 

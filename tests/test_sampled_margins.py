@@ -2,7 +2,7 @@
 
 The reference builds the loop with python-control (``ss`` of the simulation's controller,
 ``c2d`` ZOH of 1/s², series, ``feedback`` + ``poles``) and evaluates it with python-control's
-frequency response; :func:`pidgym.controllers.frequency.sampled_margins` uses the closed-form
+frequency response; :func:`pidgym.systems.delta.monje.sampled_margins` uses the closed-form
 ZOH plant and numpy. Every figure must agree (crossings to 1e-9 relative, margins to 1e-8,
 poles to 1e-9) for the three discretisations, several gains and 0-2 samples of delay.
 """
@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from pidgym.controllers.frequency import sampled_margins
-from pidgym.controllers.frequency_reference import _scalar_gains
 from pidgym.controllers.pid import PAPER_GAINS, REF2_PRINTED, PIDGains, discretize
+from pidgym.systems.delta.monje import sampled_margins
+from pidgym.systems.delta.monje_reference import _scalar_gains
 
 
 def reference(gains, ts, method, delay_samples):

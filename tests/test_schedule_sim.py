@@ -8,22 +8,22 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from pidgym.controllers.exo_pid import ExoPIDConfig
 from pidgym.controllers.pid import PIDGains, discretize, pid_joint_output_k
-from pidgym.plants.delta import stack_params
-from pidgym.problems.delta_scenarios import PickPlace, draw_pick_place, make_scenario
-from pidgym.problems.exo_scenarios import get_preset
-from pidgym.sim.delta import simulate_delta
-from pidgym.sim.delta_segment import (
+from pidgym.systems.delta.path import Waypoints
+from pidgym.systems.delta.robot import stack_params
+from pidgym.systems.delta.scenarios import PickPlace, draw_pick_place, make_scenario
+from pidgym.systems.delta.segment import (
     DeltaSegments,
     bumpless_integrator,
     move_boundaries,
     period_boundaries,
 )
-from pidgym.sim.exo import simulate_exo
-from pidgym.sim.exo_segment import ExoSegments
-from pidgym.trajectories.delta_path import Waypoints
-from pidgym.trajectories.human import MinimumJerkMotion, SmoothStepMotion
+from pidgym.systems.delta.simulate import simulate_delta
+from pidgym.systems.exo.human import MinimumJerkMotion, SmoothStepMotion
+from pidgym.systems.exo.pid import ExoPIDConfig
+from pidgym.systems.exo.scenarios import get_preset
+from pidgym.systems.exo.segment import ExoSegments
+from pidgym.systems.exo.simulate import simulate_exo
 
 PATH = Waypoints.from_array(
     [[0.0, 0.0, 0.0, -0.508], [0.4, 0.1, 0.0, -0.60], [0.8, 0.0, 0.1, -0.55], [1.2, 0, 0, -0.52]]
@@ -122,7 +122,7 @@ def test_exo_segments_equal_one_shot_bitwise(digital):
 
 
 def test_exo_load_change_acts_from_its_segment_on():
-    from pidgym.plants.exoskeleton import with_payload
+    from pidgym.systems.exo.robot import with_payload
 
     pre = get_preset("default")
     motion = MinimumJerkMotion([[0.3, 0.8], [0.8, 1.2], [0.5, 0.9]], [0.2, 0.2], [0.0, 0.05])

@@ -1,7 +1,7 @@
 """The compiled Delta path equals the plain-numpy reference (issue 5, item 1).
 
 The reference is the very same kernel source run as interpreted Python/numpy
-(``PIDGYM_PURE_NUMPY=1``, see :mod:`pidgym._jit`). One script is run twice in subprocesses,
+(``PIDGYM_PURE_NUMPY=1``, see :mod:`pidgym.jit`). One script is run twice in subprocesses,
 once compiled and once pure, and every output is compared to 1e-10 relative:
 
 * the plant kernels on random states (both lumpings, Table I/V masses, a torque limit,
@@ -10,7 +10,7 @@ once compiled and once pure, and every output is compared to 1e-10 relative:
   stays at a few seconds) in the three scenario families, with the disturbance window moved
   inside the horizon, torque saturation with anti-windup, a one-sample delay, 2 RK4
   sub-steps, the shifted disturbance phase and a diverging row; plus the episode costs and
-  metrics of :func:`pidgym.problems.delta_episode.evaluate_delta` on the same batch, and the
+  metrics of :func:`pidgym.systems.delta.episode.evaluate_delta` on the same batch, and the
   metrics the row-block kernel accumulates itself (``series=False``).
 
 The serial and the multi-threaded simulation kernels must agree bit for bit, batched kernels
@@ -31,22 +31,22 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pidgym.plants import delta as dp
+from pidgym.systems.delta import robot as dp
 
 _SCRIPT = textwrap.dedent(
     """
     import json, sys
     from dataclasses import replace
     import numpy as np
-    from pidgym import _jit
-    from pidgym.plants import delta as dp
-    from pidgym.problems.delta_scenarios import make_scenario
-    from pidgym.problems.delta_episode import evaluate_delta, gains_from_vectors
-    from pidgym.problems.delta_episode import numpy_tracking_metrics
-    from pidgym.sim import delta as sd
-    from pidgym.trajectories.delta_path import Waypoints
+    from pidgym import jit
+    from pidgym.systems.delta import robot as dp
+    from pidgym.systems.delta.scenarios import make_scenario
+    from pidgym.systems.delta.episode import evaluate_delta, gains_from_vectors
+    from pidgym.systems.delta.episode import numpy_tracking_metrics
+    from pidgym.systems.delta import simulate as sd
+    from pidgym.systems.delta.path import Waypoints
 
-    out = {"compiled": _jit.is_compiled()}
+    out = {"compiled": jit.is_compiled()}
 
     # ---- plant kernels on random states
     rng = np.random.default_rng(11)
@@ -106,7 +106,7 @@ _SCRIPT = textwrap.dedent(
         out[f"{name}_theta"] = run.theta
         out[f"{name}_tau"] = run.tau
         out[f"{name}_div"] = run.div_step
-        if _jit.is_compiled():
+        if jit.is_compiled():
             par = sd.simulate_delta(g, sc, seeds, parallel=True)
             out[f"{name}_parallel_bitwise"] = bool(
                 np.array_equal(par.theta, run.theta, equal_nan=True)
@@ -259,12 +259,12 @@ _CACHE_SCRIPT = textwrap.dedent(
     """
     import json, sys
     import numpy as np
-    from pidgym import _jit
-    from pidgym.problems.delta_scenarios import make_scenario
-    from pidgym.problems.delta_episode import gains_from_vectors
-    from pidgym.plants.delta import stack_params
-    from pidgym.sim import delta as sd
-    from pidgym.trajectories.delta_path import Waypoints
+    from pidgym import jit
+    from pidgym.systems.delta.scenarios import make_scenario
+    from pidgym.systems.delta.episode import gains_from_vectors
+    from pidgym.systems.delta.robot import stack_params
+    from pidgym.systems.delta import simulate as sd
+    from pidgym.systems.delta.path import Waypoints
 
     path = Waypoints(times=[0.0, 0.05], points=[[0.0, 0.0, -0.508], [0.01, 0.0, -0.52]])
     sc = make_scenario("robust", waypoints=path)
@@ -274,8 +274,8 @@ _CACHE_SCRIPT = textwrap.dedent(
     run.tracking_metrics(stack_params(sc.plant, 2))  # two rows: threads
     one = sd.simulate_delta(gains_from_vectors(np.array([[1853.4, 1073.7, 0.0413]])), sc, [0])
     one.tracking_metrics(stack_params(sc.plant, 1))  # one row: serial
-    out = {"aware": _jit.DEPENDENCY_AWARE_CACHE}
-    from pidgym.sim import delta_block as db
+    out = {"aware": jit.DEPENDENCY_AWARE_CACHE}
+    from pidgym.systems.delta import block as db
     KERNELS = ("simulate_blocks_k", "simulate_blocks_parallel_k", "tracking_metrics_k",
                "tracking_metrics_parallel_k")
     for name in KERNELS:
@@ -348,10 +348,10 @@ def test_batched_plant_kernels_treat_rows_independently(seed, n):
 
 def test_simulated_rows_do_not_depend_on_the_rest_of_the_batch():
     """An episode row is the same alone, in a serial batch and in a threaded batch."""
-    from pidgym.problems.delta_episode import gains_from_vectors
-    from pidgym.problems.delta_scenarios import make_scenario
-    from pidgym.sim import delta as sd
-    from pidgym.trajectories.delta_path import Waypoints
+    from pidgym.systems.delta import simulate as sd
+    from pidgym.systems.delta.episode import gains_from_vectors
+    from pidgym.systems.delta.path import Waypoints
+    from pidgym.systems.delta.scenarios import make_scenario
 
     path = Waypoints(times=[0.0, 0.1], points=[[0.0, 0.0, -0.508], [0.03, -0.02, -0.56]])
     sc = make_scenario("robust", waypoints=path, disturbance_window=(0.02, 0.08))

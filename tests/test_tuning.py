@@ -266,7 +266,7 @@ def test_tune_resume_after_sigkill_equals_uninterrupted(tmp_path):
 
 # ------------------------------------------------------------------ exoskeleton problems
 try:
-    import pidgym.problems.exo_scenarios as exo
+    import pidgym.systems.exo.scenarios as exo
 except ImportError:  # the Delta tests above still run
     exo = None
 

@@ -12,12 +12,12 @@ import control
 import numpy as np
 import pytest
 
+from pidgym.analysis.sensitivity import loop_gain, sensitivity_peak, survey
 from pidgym.controllers import loop_experiments as le
 from pidgym.controllers import model_fit as mf
 from pidgym.controllers import tuning_rules as tr
-from pidgym.controllers.loop_sensitivity import loop_gain, sensitivity_peak, survey
 from pidgym.errors import ConfigError
-from pidgym.plants import ah_batch
+from pidgym.systems.loop import ah_batch
 
 CUBE = (np.array([1.0]), np.poly([-1.0, -1.0, -1.0]))  # 1/(s+1)^3
 

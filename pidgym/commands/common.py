@@ -275,7 +275,7 @@ def check_waypoints_value(value: Any, flag: str, ts: float = DEFAULT_TS) -> None
     ``value`` is a CSV path or an ``(n, 4)`` list of rows ``t, x, y, z`` (s, m); anything
     else is left to the problem's own validation.
     """
-    from pidgym.trajectories.delta_path import Waypoints
+    from pidgym.systems.delta.path import Waypoints
 
     if isinstance(value, str | os.PathLike):
         wp = Waypoints.from_csv(value)

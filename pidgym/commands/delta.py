@@ -22,19 +22,19 @@ from pidgym.commands.common import (
     write_result,
 )
 from pidgym.commands.tuning_hook import add_tune_arguments, run_tuning
-from pidgym.controllers.frequency import MonjeSpec
 from pidgym.controllers.pid import PIDGains, tf_eq23
 from pidgym.errors import ConfigError
 from pidgym.jsonio import atomic_write_text
 from pidgym.problems import make_problem
-from pidgym.problems.delta_episode import cartesian_errors_mm, evaluate_delta, joint_errors_deg
-from pidgym.problems.delta_paper import (
+from pidgym.systems.delta.episode import cartesian_errors_mm, evaluate_delta, joint_errors_deg
+from pidgym.systems.delta.monje import MonjeSpec
+from pidgym.systems.delta.paper import (
     PAPER_STANDARD,
     PAPER_TABLES,
     paper_controllers,
 )
-from pidgym.problems.delta_record import delta_record
-from pidgym.problems.delta_scenarios import make_scenario
+from pidgym.systems.delta.record import delta_record
+from pidgym.systems.delta.scenarios import make_scenario
 
 
 # ------------------------------------------------------------------------------- arguments
@@ -123,7 +123,7 @@ def problem_options_from_args(args: argparse.Namespace, tf_given: bool) -> dict[
     if getattr(args, "payload", None) is not None:
         opts["payload"] = float(args.payload)
     if "waypoints" in opts:
-        from pidgym.trajectories.delta_path import Waypoints
+        from pidgym.systems.delta.path import Waypoints
 
         wp = Waypoints.from_csv(args.waypoints)
         check_trajectory_size(wp.t_end, 1e-3, "--waypoints", source=str(args.waypoints))
@@ -203,8 +203,8 @@ def _print_and_write(args: argparse.Namespace, rec: dict[str, Any], sc: Any) -> 
 # ------------------------------------------------------------------------------- reproduce
 def run_reproduce(args: argparse.Namespace) -> int:
     """``pidgym reproduce delta``: Tables IV and VI side by side, Figs. 6-14, CSV and JSON."""
-    from pidgym.viz.delta_plots import plot_reference, plot_tracking_errors
-    from pidgym.viz.frequency_plots import plot_frequency_figures
+    from pidgym.systems.delta.frequency_plots import plot_frequency_figures
+    from pidgym.systems.delta.plots import plot_reference, plot_tracking_errors
 
     out: Path = check_out_dir(args.out, "--out")
     out.mkdir(parents=True, exist_ok=True)

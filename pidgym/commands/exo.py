@@ -18,11 +18,11 @@ from pidgym.commands.common import (
     write_result,
 )
 from pidgym.commands.tuning_hook import add_tune_arguments, run_tuning
-from pidgym.controllers.exo_pid import GAIN_NAMES, PAPER_ZN_GAINS
 from pidgym.errors import ConfigError
 from pidgym.problems import make_problem
-from pidgym.problems.exo_paper import PAPER_TABLE_III, PAPER_TABLE_IV
-from pidgym.problems.exo_scenarios import METRIC_KEYS, PRESETS, TESTS, exo_ziegler_nichols
+from pidgym.systems.exo.paper import PAPER_TABLE_III, PAPER_TABLE_IV
+from pidgym.systems.exo.pid import GAIN_NAMES, PAPER_ZN_GAINS
+from pidgym.systems.exo.scenarios import METRIC_KEYS, PRESETS, TESTS, exo_ziegler_nichols
 
 
 # ------------------------------------------------------------------------------- arguments
@@ -112,7 +112,7 @@ def _controllers(preset: str) -> dict[str, np.ndarray]:
 
 def run_reproduce(args: argparse.Namespace) -> int:
     """Step and sinusoid responses of the baselines in both presets, tables and figures."""
-    from pidgym.viz.exo_plots import plot_angles, plot_currents, plot_errors
+    from pidgym.systems.exo.plots import plot_angles, plot_currents, plot_errors
 
     out = check_out_dir(Path(args.out), "--out")
     out.mkdir(parents=True, exist_ok=True)

@@ -93,7 +93,7 @@ def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
 
 def check_waypoints_file(path: Path, ts: float) -> None:
     """Refuse a waypoint CSV whose sampled Delta path would not fit in memory."""
-    from pidgym.trajectories.delta_path import Waypoints
+    from pidgym.systems.delta.path import Waypoints
 
     wp = Waypoints.from_csv(path)
     check_trajectory_size(wp.t_end, float(ts), "--waypoints", source=str(path))

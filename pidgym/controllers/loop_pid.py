@@ -39,8 +39,8 @@ from typing import Any
 
 import numpy as np
 
-from pidgym._jit import kernel
 from pidgym.errors import ConfigError, GainError, ShapeError
+from pidgym.jit import kernel
 
 STRUCTURES = ("pi", "pid")
 FORMS = ("parallel", "standard")

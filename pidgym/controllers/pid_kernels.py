@@ -9,7 +9,7 @@ integrator state is held (``I[k+1] = I[k]``) while the filter state still evolve
 decides when to freeze (typically: the commanded torque saturates in the direction that the
 error would push it further).
 
-Kernels follow :mod:`pidgym._jit`: ``coef`` is ``(batch, n_joints, 7)``, ``state`` is
+Kernels follow :mod:`pidgym.jit`: ``coef`` is ``(batch, n_joints, 7)``, ``state`` is
 ``(batch, n_joints, 2)`` (``[..., 0] = e_f``, ``[..., 1] = I``), ``e`` and ``freeze`` are
 ``(batch, n_joints)`` float64 (freeze: 0.0 = integrate, non-zero = hold; a bool array works
 too but compiles a second specialisation).
@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pidgym._jit import inline_kernel, kernel
+from pidgym.jit import inline_kernel, kernel
 
 __all__ = [
     "pid_joint_output_k",

@@ -16,8 +16,8 @@ SCHEDULE_ENV_PROBLEMS = {"DeltaSchedule-v0": "delta", "ExoSchedule-v0": "exo"}
 """Multi-step gain-scheduling env id -> registered problem name (docs/scheduling.md)."""
 
 SEGMENTER_CLASSES = {
-    "delta": "pidgym.envs.schedule_delta:DeltaSegmenter",
-    "exo": "pidgym.envs.schedule_exo:ExoSegmenter",
+    "delta": "pidgym.systems.delta.schedule:DeltaSegmenter",
+    "exo": "pidgym.systems.exo.schedule:ExoSegmenter",
 }
 """Problem family -> its segmenter (what makes a problem schedulable segment by segment)."""
 

@@ -12,7 +12,7 @@ Algorithms
 * ``m = 3``: the sweep of Beume, Fonseca, López-Ibáñez, Paquete & Vahrenhold (2009): sort
   by ``f3``, keep the 2-D staircase of the points seen so far sorted by ``f1`` and update
   its area incrementally on every insertion; the volume accumulates ``area * dz``
-  (compiled with numba through :mod:`pidgym._jit`). The staircase is a sorted array
+  (compiled with numba through :mod:`pidgym.jit`). The staircase is a sorted array
   (binary search, shifted on insertion) instead of the paper's balanced tree, so the worst
   case is ``O(n^2)`` instead of ``O(n log n)``; 10,000 points take about 2 ms.
 * ``m >= 4``: recursive slicing along the last objective (Zitzler's HSO, While et al.
@@ -38,8 +38,8 @@ from typing import Any
 
 import numpy as np
 
-from pidgym._jit import kernel
 from pidgym.errors import ShapeError
+from pidgym.jit import kernel
 from pidgym.optimizers.pareto import nondominated_mask
 
 

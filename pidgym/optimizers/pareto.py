@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pidgym._jit import is_compiled, kernel
+from pidgym.jit import is_compiled, kernel
 
 _COMPILED = is_compiled()  # plain numpy below when PIDGYM_PURE_NUMPY=1 (same ranks)
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pidgym._jit import is_compiled, kernel
+from pidgym.jit import is_compiled, kernel
 from pidgym.optimizers.base import Optimizer
 from pidgym.optimizers.config import OptimizerConfig, _check_float, _check_int
 from pidgym.optimizers.hypervolume import _contrib3d_sorted, hv_contributions

@@ -28,9 +28,9 @@ class LazyProblem:
         raise AttributeError(attr)
 
 
-_DELTA = LazyProblem("pidgym.problems.delta:DeltaProblem")
-_EXO = LazyProblem("pidgym.problems.exo:ExoProblem")
-_LOOP = LazyProblem("pidgym.problems.loop:LoopProblem")
+_DELTA = LazyProblem("pidgym.systems.delta.problem:DeltaProblem")
+_EXO = LazyProblem("pidgym.systems.exo.problem:ExoProblem")
+_LOOP = LazyProblem("pidgym.systems.loop.problem:LoopProblem")
 
 register_problem(
     "delta",
@@ -96,10 +96,10 @@ register_problem(
 
 
 def _register_ah_batch() -> None:
-    """``ah-<family>``: every family of :mod:`pidgym.plants.ah_batch` (docs/benchmark_batch.md)."""
-    from pidgym.plants import ah_batch
+    """``ah-<family>``: every family of :mod:`pidgym.systems.loop.ah_batch` (docs/benchmark_batch.md)."""
+    from pidgym.systems.loop import ah_batch
 
-    factory = LazyProblem("pidgym.problems.ah:AHProblem")
+    factory = LazyProblem("pidgym.systems.loop.ah:AHProblem")
     for fam in ah_batch.families():
         f = ah_batch.family(fam)
         register_problem(
@@ -114,6 +114,6 @@ def _register_ah_batch() -> None:
 _register_ah_batch()
 register_problem(
     "foptd-rule",
-    LazyProblem("pidgym.problems.foptd_rule:FOPTDRuleProblem"),
+    LazyProblem("pidgym.systems.loop.foptd_rule:FOPTDRuleProblem"),
     description="learned PI rule: normalised gains for random FOPTD plants, load IAE, Ms <= 1.4",
 )

@@ -1,13 +1,4 @@
-"""Plots (matplotlib, Agg canvas; every function saves a PNG and returns its path).
+"""Figure plumbing shared by every plant's figures (matplotlib, Agg canvas; PNG files).
 
-:mod:`pidgym.viz.frequency_plots`: Bode diagram of the loop with PM and crossover annotated,
-|T| and |S| against the Monje specifications (paper Figs. 6-8), several controllers overlaid.
+Each plant's own figures live in its package (``pidgym.systems.<plant>.plots``).
 """
-
-from pidgym.viz.frequency_plots import (
-    plot_frequency_figures,
-    plot_loop_bode,
-    plot_sensitivity,
-)
-
-__all__ = ["plot_frequency_figures", "plot_loop_bode", "plot_sensitivity"]
