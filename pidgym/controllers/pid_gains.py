@@ -64,7 +64,9 @@ def _describe(x: np.ndarray) -> str:
     return "(scalar)" if x.ndim == 0 else f"(shape {x.shape}; index = [row, joint] for 2-D)"
 
 
-def _check(name: str, x: np.ndarray, *, positive: bool, allow_inf: bool = False) -> None:
+def check_gain(name: str, x: np.ndarray, *, positive: bool, allow_inf: bool = False) -> None:
+    """Raise :class:`~pidgym.errors.GainError` naming ``name`` (and the row) when ``x`` is not
+    finite (``inf`` allowed with ``allow_inf``) or not positive (``positive``) / negative."""
     bad = np.isnan(x) | (np.isinf(x) & ~np.asarray(allow_inf))
     if bad.any():
         loc = _where(x, bad)
@@ -81,7 +83,9 @@ def _check(name: str, x: np.ndarray, *, positive: bool, allow_inf: bool = False)
         raise GainError(f"{name}{loc} = {val} is not {need} {_describe(x)}")
 
 
-def _as_float_array(name: str, x: Any) -> np.ndarray:
+def gain_array(name: str, x: Any) -> np.ndarray:
+    """``x`` as a float64 array; :class:`~pidgym.errors.GainError` naming ``name`` if it is
+    not numeric."""
     try:
         arr = np.array(x, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -124,12 +128,12 @@ class PIDGains:
     tf: np.ndarray | None = field(default=None)
 
     def __post_init__(self) -> None:
-        kp = _as_float_array("kp", self.kp)
-        ki = _as_float_array("ki", self.ki)
-        kd = _as_float_array("kd", self.kd)
-        _check("kp", kp, positive=True)
-        _check("ki", ki, positive=False)
-        _check("kd", kd, positive=False)
+        kp = gain_array("kp", self.kp)
+        ki = gain_array("ki", self.ki)
+        kd = gain_array("kd", self.kd)
+        check_gain("kp", kp, positive=True)
+        check_gain("ki", ki, positive=False)
+        check_gain("kd", kd, positive=False)
         try:
             kp, ki, kd = np.broadcast_arrays(kp, ki, kd)
         except ValueError as exc:
@@ -147,8 +151,8 @@ class PIDGains:
                     "pass tf explicitly for a PI controller"
                 )
         else:
-            tf = _as_float_array("tf", self.tf)
-            _check("tf", tf, positive=True)
+            tf = gain_array("tf", self.tf)
+            check_gain("tf", tf, positive=True)
         try:
             kp, ki, kd, tf = np.broadcast_arrays(kp, ki, kd, tf)
         except ValueError as exc:
@@ -182,12 +186,12 @@ class PIDGains:
         tf : array_like, optional
             Filter time constant (s), > 0; default eq. 23 ``min(Ti, Td)/10``.
         """
-        kp_a = _as_float_array("kp", kp)
-        ti_a = _as_float_array("ti", ti)
-        td_a = _as_float_array("td", td)
-        _check("kp", kp_a, positive=True)
-        _check("ti", ti_a, positive=True, allow_inf=True)
-        _check("td", td_a, positive=False)
+        kp_a = gain_array("kp", kp)
+        ti_a = gain_array("ti", ti)
+        td_a = gain_array("td", td)
+        check_gain("kp", kp_a, positive=True)
+        check_gain("ti", ti_a, positive=True, allow_inf=True)
+        check_gain("td", td_a, positive=False)
         if tf is None:
             tf_a = tf_eq23(ti_a, td_a)
             if np.any(tf_a <= 0):

@@ -79,7 +79,7 @@ from typing import Any
 
 import numpy as np
 
-from pidgym.controllers.pid_gains import PIDGains, _as_float_array, _check, tf_eq23
+from pidgym.controllers.pid_gains import PIDGains, check_gain, gain_array, tf_eq23
 from pidgym.errors import ConfigError, ShapeError
 from pidgym.systems.delta.monje_compiled import _evaluate_kernel
 from pidgym.systems.delta.monje_numpy import _evaluate_block, loop_response
@@ -112,10 +112,10 @@ __all__ = [
 
 
 def _validate_population(kp, ti, td, tf):
-    kp_a = np.atleast_1d(_as_float_array("kp", kp))
-    ti_a = np.atleast_1d(_as_float_array("ti", ti))
-    td_a = np.atleast_1d(_as_float_array("td", td))
-    tf_a = tf_eq23(ti_a, td_a) if tf is None else np.atleast_1d(_as_float_array("tf", tf))
+    kp_a = np.atleast_1d(gain_array("kp", kp))
+    ti_a = np.atleast_1d(gain_array("ti", ti))
+    td_a = np.atleast_1d(gain_array("td", td))
+    tf_a = tf_eq23(ti_a, td_a) if tf is None else np.atleast_1d(gain_array("tf", tf))
     # one cheap pass for valid populations; the detailed checks only to name the culprit
     # (NaN makes min/max NaN and every comparison False)
     valid = all(a.size for a in (kp_a, ti_a, td_a, tf_a)) and bool(
@@ -128,10 +128,10 @@ def _validate_population(kp, ti, td, tf):
         and tf_a.max() < math.inf
     )
     if not valid:
-        _check("kp", kp_a, positive=True)
-        _check("ti", ti_a, positive=True, allow_inf=True)
-        _check("td", td_a, positive=False)
-        _check("tf", tf_a, positive=True)
+        check_gain("kp", kp_a, positive=True)
+        check_gain("ti", ti_a, positive=True, allow_inf=True)
+        check_gain("td", td_a, positive=False)
+        check_gain("tf", tf_a, positive=True)
     if kp_a.shape == ti_a.shape == td_a.shape == tf_a.shape:
         arrs = [kp_a, ti_a, td_a, tf_a]
     else:
