@@ -1,9 +1,12 @@
 """The ``pidgym`` command line (also ``python -m pidgym``).
 
-Sub-commands are thin: each plant's commands live in ``pidgym.commands.<plant>`` and define
-``add_evaluate_arguments``/``run_evaluate`` and ``add_reproduce_arguments``/``run_reproduce``;
-other commands (``tune``, ``campaign``, ``report``, ``train-rl``, ``compare-rl``) live in their
-own modules under ``pidgym.commands`` and are added when their module is present.
+Sub-commands are thin. A plant's ``evaluate``/``reproduce`` hooks live in its own package, in
+the module its catalogue names in ``COMMANDS`` (:func:`pidgym.registry.catalogue_entries`), which
+defines ``add_evaluate_arguments``/``run_evaluate`` and ``add_reproduce_arguments``/
+``run_reproduce``; when it names a shipped campaign in ``TUNING_CAMPAIGN``, ``pidgym reproduce
+PLANT --tune`` runs that campaign after the reproduction (:mod:`pidgym.commands.tuning_hook`).
+Other commands (``tune``, ``campaign``, ``report``, ``train-rl``, ``compare-rl``, ``export``)
+live in their own modules under ``pidgym.commands``.
 """
 
 from __future__ import annotations
@@ -15,8 +18,7 @@ from collections.abc import Sequence
 
 from pidgym._version import __version__
 from pidgym.errors import PidgymError
-
-PLANTS = ("delta", "exo")
+from pidgym.registry import catalogue_entries
 
 #: Extra top-level commands: name -> module under pidgym.commands defining add_arguments/run.
 EXTRA_COMMANDS = {
@@ -29,15 +31,35 @@ EXTRA_COMMANDS = {
 }
 
 
-def _plant_module(plant: str):
-    return importlib.import_module(f"pidgym.commands.{plant}")
+def plant_commands() -> dict[str, str]:
+    """Plant name -> module of its ``evaluate``/``reproduce`` hooks (the catalogues'
+    ``COMMANDS``)."""
+    out: dict[str, str] = {}
+    for _, mapping in catalogue_entries("COMMANDS"):
+        out.update(mapping)
+    return out
+
+
+def _reproduce_runner(module):
+    """``run_reproduce`` of a plant, then its tuning study when ``--tune`` is given."""
+
+    def run(args: argparse.Namespace) -> int:
+        paper_rows = module.run_reproduce(args)
+        if getattr(args, "tune", False):
+            from pidgym.commands.tuning_hook import run_tuning
+
+            run_tuning(module.TUNING_CAMPAIGN, args.out, args, paper_rows or {})
+        return 0
+
+    return run
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The full argument parser (plant sub-commands are loaded lazily per plant)."""
     parser = argparse.ArgumentParser(
         prog="pidgym",
-        description="Tune and evaluate PID controllers of the Delta robot and the exoskeleton.",
+        description="Tune, evaluate, reproduce and export PID-type controllers of any "
+        "registered plant.",
     )
     parser.add_argument("--version", action="version", version=f"pidgym {__version__}")
     parser.add_argument(
@@ -47,23 +69,26 @@ def build_parser() -> argparse.ArgumentParser:
     for verb, help_text in (
         (
             "evaluate",
-            "simulate one gain set and print its metrics (PLANT: delta, exo, or any "
-            "registered problem: pidgym evaluate PROBLEM --gains k=v,… [--problem-option k=v])",
+            "simulate one gain set and print its metrics (PLANT: a plant with its own flags, "
+            "or any registered problem: pidgym evaluate PROBLEM --gains k=v,… "
+            "[--problem-option k=v])",
         ),
         ("reproduce", "reproduce a paper's comparison tables and figures"),
     ):
         p = sub.add_parser(verb, help=help_text)
         plant_sub = p.add_subparsers(dest="plant", required=True, metavar="PLANT")
-        for plant in PLANTS:
-            try:
-                module = _plant_module(plant)
-            except ImportError as exc:  # a plant whose module is missing is simply not offered
-                if exc.name and exc.name.startswith("pidgym"):
-                    continue
-                raise
+        for plant, module_name in sorted(plant_commands().items()):
+            module = importlib.import_module(module_name)
             pp = plant_sub.add_parser(plant, help=f"{verb} on the {plant} plant")
             getattr(module, f"add_{verb}_arguments")(pp)
-            pp.set_defaults(_run=getattr(module, f"run_{verb}"))
+            if verb == "reproduce":
+                if getattr(module, "TUNING_CAMPAIGN", None):
+                    from pidgym.commands.tuning_hook import add_tune_arguments
+
+                    add_tune_arguments(pp)
+                pp.set_defaults(_run=_reproduce_runner(module))
+            else:
+                pp.set_defaults(_run=module.run_evaluate)
     for name, module_name in EXTRA_COMMANDS.items():
         try:
             module = importlib.import_module(f"pidgym.commands.{module_name}")
@@ -79,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _generic_evaluate(argv: list[str]):
     """``pidgym evaluate PROBLEM …`` for a registered problem other than the plant aliases."""
-    if len(argv) >= 2 and argv[0] == "evaluate" and argv[1] not in PLANTS:
+    if len(argv) >= 2 and argv[0] == "evaluate" and argv[1] not in plant_commands():
         if not argv[1].startswith("-"):
             from pidgym.commands.evaluate import run_generic
 

@@ -52,6 +52,10 @@ class Option:
         Further Python types taken as they are (e.g. a scenario object).
     convert : callable, optional
         Applied to accepted ``accept``-type values (e.g. a path to a string).
+    check : callable, optional
+        ``check(value, owner)`` on the validated value, raising
+        :class:`~pidgym.errors.ConfigError` for values the type and range cannot express
+        (e.g. a waypoint file whose sampled path would not fit in memory).
     """
 
     name: str
@@ -65,6 +69,7 @@ class Option:
     none_ok: bool = False
     accept: tuple[type, ...] = ()
     convert: Callable[[Any], Any] | None = None
+    check: Callable[[Any, str], None] | None = None
 
     def allowed(self) -> str:
         """What is allowed, in words."""
@@ -84,6 +89,12 @@ class Option:
 
     def validate(self, value: Any, owner: str) -> Any:
         """``value`` if allowed (numbers as Python ``int``/``float``), else a ConfigError."""
+        out = self._validate_type(value, owner)
+        if self.check is not None and out is not None:
+            self.check(out, f"{owner}: option {self.name}")
+        return out
+
+    def _validate_type(self, value: Any, owner: str) -> Any:
 
         def bad(why: str = "") -> ConfigError:
             why = f" ({why})" if why else ""

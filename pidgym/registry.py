@@ -14,6 +14,19 @@ Entry points are read lazily on the first lookup of a missing name and again on
 ``names(refresh=True)``. A plug-in that fails to import is skipped with a warning (its error
 is kept in :attr:`Registry.plugin_errors`), so one broken package cannot break pidgym.
 
+Plant packages declare what they add to the generic registries in a *catalogue*: a module
+named by the entry-point group ``pidgym.systems`` (the built-in plants are listed in pidgym's
+own ``pyproject.toml`` the same way a third-party plant lists itself)::
+
+    [project.entry-points."pidgym.systems"]
+    my-robot = "my_package.catalogue"
+
+Each registry reads the one attribute of every catalogue it cares about
+(:func:`catalogue_entries`): ``PROBLEMS`` (the problem registry), ``ENVS`` and
+``SCHEDULE_ENVS`` (the Gymnasium ids), ``SEGMENTERS`` (scheduling), ``COMMANDS`` (the plant's
+``evaluate``/``reproduce`` hooks). An attribute may be a callable returning the value.
+docs/architecture.md lists the attributes and their types.
+
 This module sits at the bottom of the package (it imports nothing of pidgym's but the error
 types), so every layer may use it.
 """
@@ -21,11 +34,13 @@ types), so every layer may use it.
 from __future__ import annotations
 
 import difflib
+import functools
 import importlib
 import warnings
 from collections.abc import Callable, Iterator
 from importlib import metadata
-from typing import Generic, TypeVar
+from types import ModuleType
+from typing import Any, Generic, TypeVar
 
 from pidgym.errors import ConfigError, UnknownNameError
 
@@ -50,6 +65,9 @@ class Registry(Generic[T]):
         ``check(name, obj)`` raising ``TypeError`` for objects of the wrong kind.
     on_add : callable, optional
         ``on_add(name, obj)`` called after every registration (plug-ins included).
+    builtins : callable, optional
+        ``builtins(registry)`` registers the built-in entries; called once, before the first
+        lookup (so the catalogues that declare them are read only when needed).
     """
 
     def __init__(
@@ -58,11 +76,13 @@ class Registry(Generic[T]):
         group: str | None = None,
         check: Callable[[str, T], None] | None = None,
         on_add: Callable[[str, T], None] | None = None,
+        builtins: Callable[[Registry[T]], None] | None = None,
     ) -> None:
         self.kind = kind
         self.group = group
         self._check = check
         self._on_add = on_add
+        self._builtins = builtins
         self._items: dict[str, T] = {}
         self._loaded = False
         self.plugin_errors: dict[str, str] = {}
@@ -103,6 +123,7 @@ class Registry(Generic[T]):
     # ------------------------------------------------------------------ plug-ins
     def load_plugins(self, refresh: bool = False) -> dict[str, str]:
         """Register every entry point of :attr:`group`; return ``name -> load error``."""
+        self._load_builtins()
         if self.group is None or (self._loaded and not refresh):
             return dict(self.plugin_errors)
         self._loaded = True
@@ -123,6 +144,11 @@ class Registry(Generic[T]):
                 )
         return dict(self.plugin_errors)
 
+    def _load_builtins(self) -> None:
+        if self._builtins is not None:
+            builtins, self._builtins = self._builtins, None
+            builtins(self)
+
     # ------------------------------------------------------------------ reading
     def names(self, refresh: bool = False) -> list[str]:
         """Sorted registered names (built-ins and plug-ins)."""
@@ -134,6 +160,7 @@ class Registry(Generic[T]):
         if not isinstance(name, str):
             raise TypeError(f"{self.kind} name must be a string, got {type(name).__name__}")
         key = name.lower()
+        self._load_builtins()
         if key not in self._items:
             self.load_plugins()
         if key not in self._items and self.group is not None:
@@ -148,6 +175,7 @@ class Registry(Generic[T]):
     def __contains__(self, name: object) -> bool:
         if not isinstance(name, str):
             return False
+        self._load_builtins()
         if name.lower() not in self._items:
             self.load_plugins()
         return name.lower() in self._items
@@ -160,3 +188,50 @@ class Registry(Generic[T]):
 
     def __repr__(self) -> str:
         return f"Registry({self.kind!r}, group={self.group!r}, {len(self._items)} entries)"
+
+
+# ---------------------------------------------------------------------- plant catalogues
+SYSTEMS_GROUP = "pidgym.systems"
+"""Entry-point group naming each plant package's catalogue module."""
+
+
+@functools.lru_cache(maxsize=1)
+def system_catalogues() -> tuple[tuple[str, ModuleType], ...]:
+    """``(name, catalogue module)`` of every plant declared in :data:`SYSTEMS_GROUP`, by name.
+
+    A catalogue that fails to import is skipped with a ``RuntimeWarning`` naming it, like a
+    broken plug-in. Cached; :func:`refresh_catalogues` reads the entry points again.
+    """
+    out: dict[str, ModuleType] = {}
+    for ep in metadata.entry_points(group=SYSTEMS_GROUP):
+        try:
+            module = importlib.import_module(ep.value.strip())
+        except Exception as exc:  # noqa: BLE001 - a broken plant must not break pidgym
+            warnings.warn(
+                f"could not load pidgym plant catalogue {ep.name!r} ({ep.value}): {exc}",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            continue
+        out.setdefault(ep.name.lower(), module)
+    return tuple(sorted(out.items()))
+
+
+def refresh_catalogues() -> None:
+    """Forget the cached catalogues (after installing a plant package in a running process)."""
+    system_catalogues.cache_clear()
+
+
+def catalogue_entries(attribute: str) -> list[tuple[str, Any]]:
+    """``(plant, value)`` of ``attribute`` in every catalogue that defines it.
+
+    A callable attribute is called (catalogues that compute their entries, e.g. one problem per
+    member of a plant family). See :func:`system_catalogues`.
+    """
+    out: list[tuple[str, Any]] = []
+    for name, module in system_catalogues():
+        value = getattr(module, attribute, None)
+        if value is None:
+            continue
+        out.append((name, value() if callable(value) else value))
+    return out

@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from pidgym.commands.common import table
+from pidgym.cli_common import table
 from pidgym.tuning.campaign import CampaignSpec, run_campaign
 
 

@@ -245,7 +245,7 @@ def test_optimizer_object_and_three_line_usage() -> None:
     assert res.n_evals == opt.n_evals == 900
     assert "ibas" in available_optimizers()
     assert res.as_dict()["best_gains"].keys() == {"x0", "x1", "x2", "x3"}
-    res2 = make_optimizer("ibas", SPACE, seed=2, max_iter=300).optimize(sphere, 900)
+    res2 = minimize(sphere, SPACE, make_optimizer("ibas", SPACE, seed=2, max_iter=300), 900)
     _same(res, res2)
 
 

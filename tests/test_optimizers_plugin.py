@@ -121,3 +121,95 @@ def test_plugin_problem_is_found_and_tuned_like_a_built_in(plugin: str, tmp_path
     obs, _ = env.reset(seed=0)
     _, reward, term, _, info = env.step(np.zeros(2, dtype=np.float32))
     assert term and reward == -info["cost"]
+
+
+# ------------------------------------------- a plug-in plant package and controller structure
+_PLANT_SCRIPT = r"""
+import json, sys
+import gymnasium as gym
+import numpy as np
+from gymnasium.utils.env_checker import check_env
+import pidgym
+from pidgym.controllers.structures import available_structures, get_structure
+from pidgym.envs.registration import ENV_IDS
+from pidgym.problems import available_problems, make_problem
+from pidgym.tuning import RunSpec, run_tuning
+
+out = {"structures": list(available_structures()), "problems": available_problems(),
+       "env_ids": list(ENV_IDS)}
+env = gym.make("ExampleTankPID-v0")
+check_env(env.unwrapped, skip_render_check=True)
+obs, _ = env.reset(seed=0)
+_, reward, term, _, info = env.step(np.zeros(3, dtype=np.float32))
+out["env"] = {"reward": reward, "cost": info["cost"], "terminated": term}
+rec = run_tuning(RunSpec("example-tank", "de", seed=0, budget=60, config={"pop_size": 12}),
+                 sys.argv[1], progress=False)
+out["tuned"] = {"best_cost": rec["best_cost"], "best_gains": rec["best_gains"],
+                "evaluate": rec["evaluate"]}
+prob = make_problem("example-tank")
+out["weak"] = prob.record_at(np.array([0.01, 0.001, 1.0]), 0)["cost"]
+# the same plant under a built-in structure, and the plug-in structure's C(jw)
+pid = make_problem("example-tank", controller="fopid")
+out["fopid_names"] = list(pid.space.names)
+P = np.array([[2.0, 0.1, 5.0]])
+w = np.logspace(-3, 1, 9)
+lead = get_structure("example-leadpi")
+out["c_jw"] = [[z.real, z.imag] for z in lead.frequency_response(P, w)[0]]
+out["c_discrete"] = [[z.real, z.imag] for z in
+                     get_structure("example-leadpi").discretize(P, 0.01).response(w)[0]]
+print(json.dumps(out))
+"""
+
+
+def test_plugin_plant_and_structure_are_tuned_and_run_like_built_ins(plugin, tmp_path):
+    """A plant package (``pidgym.systems`` entry point) and a controller structure
+    (``pidgym.controllers`` entry point) from another distribution: their problem, env id and
+    structure are found by name in a fresh interpreter, the env passes Gymnasium's checker,
+    a tuning run improves on weak gains, and ``pidgym evaluate`` prints the tuned record."""
+    import json
+
+    proc = subprocess.run(
+        [sys.executable, "-c", _PLANT_SCRIPT, str(tmp_path / "run")],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert "example-leadpi" in out["structures"] and "example-tank" in out["problems"]
+    assert "ExampleTankPID-v0" in out["env_ids"]
+    assert out["env"]["terminated"] and out["env"]["reward"] == -out["env"]["cost"]
+    assert out["tuned"]["best_cost"] < 0.5 * out["weak"]
+    assert out["tuned"]["evaluate"]["cost"] == out["tuned"]["best_cost"]
+    assert out["fopid_names"] == ["kp", "ki", "lam", "kd", "mu"]
+    # the plug-in structure's C(jw) is the formula (kp + ki/s)(Ts + 1)/(0.1 T s + 1), and its
+    # Tustin realisation matches it well below the Nyquist frequency (pi/0.01 s = 314 rad/s)
+    w = np.logspace(-3, 1, 9)
+    s = 1j * w
+    exact = (2.0 + 0.1 / s) * (5.0 * s + 1.0) / (0.5 * s + 1.0)
+    c_jw = np.array([complex(*z) for z in out["c_jw"]])
+    c_dt = np.array([complex(*z) for z in out["c_discrete"]])
+    np.testing.assert_allclose(c_jw, exact, rtol=1e-12)
+    np.testing.assert_allclose(c_dt, exact, rtol=2e-3)
+    # pidgym evaluate on the plug-in plant gives the tuned run's record
+    gains = ",".join(f"{k}={v!r}" for k, v in out["tuned"]["best_gains"].items())
+    cli = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pidgym",
+            "evaluate",
+            "example-tank",
+            "--gains",
+            gains,
+            "--json",
+            str(tmp_path / "e.json"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert cli.returncode == 0, cli.stderr
+    ev = json.loads((tmp_path / "e.json").read_text())
+    ev.pop("provenance", None)
+    assert ev == out["tuned"]["evaluate"]

@@ -13,9 +13,8 @@ import argparse
 import time
 from pathlib import Path
 
-from pidgym.commands.common import (
+from pidgym.cli_common import (
     check_out_dir,
-    check_waypoints_value,
     positive_int,
     seed_count,
     table,
@@ -78,9 +77,6 @@ def run(args: argparse.Namespace) -> int:
     if not args.spec:
         raise ConfigError("give a campaign spec (a TOML file or a shipped name; see --list)")
     spec = CampaignSpec.load(args.spec)
-    for problem, options in spec.problem_options.items():
-        if "waypoints" in options:
-            check_waypoints_value(options["waypoints"], f"[problem_options.{problem}] waypoints")
     if args.seeds is not None:
         spec = spec.with_seeds(args.seeds)
     out = check_out_dir(args.out or Path("results/campaigns") / spec.name, "--out")

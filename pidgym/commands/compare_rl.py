@@ -23,7 +23,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from pidgym.commands.common import check_out_dir, positive_int
+from pidgym.cli_common import check_out_dir, positive_int
 from pidgym.commands.train_rl import (
     add_env_arguments,
     add_gamma_argument,

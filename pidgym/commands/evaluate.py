@@ -1,7 +1,7 @@
 """``pidgym evaluate PROBLEM --gains k=v,…``: one gain set of any registered problem.
 
 ``pidgym evaluate delta`` and ``pidgym evaluate exo`` have plant-specific flags (gain forms,
-scenario overrides; :mod:`pidgym.commands.delta`, :mod:`pidgym.commands.exo`); every other
+scenario overrides; :mod:`pidgym.systems.delta.cli`, :mod:`pidgym.systems.exo.cli`); every other
 problem name takes ``--problem-option k=v`` (the problem's typed options), ``--seed`` and
 ``--json``, and writes the same record a tuning run stores under ``best.json["evaluate"]``.
 """
@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pidgym.commands.common import fmt, parse_kv, require_keys, table, write_result
+from pidgym.cli_common import fmt, parse_kv, require_keys, table, write_result
 from pidgym.options import parse_options
 from pidgym.problems import Problem, make_problem
 

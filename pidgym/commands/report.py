@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pidgym.commands.common import check_existing_dir, nonneg_float
+from pidgym.cli_common import check_existing_dir, nonneg_float
 from pidgym.tuning.report import write_report
 
 

@@ -18,9 +18,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from pidgym.commands.common import (
+from pidgym.cli_common import (
     check_out_dir,
-    check_trajectory_size,
     nonneg_int,
     positive_int,
     seed_int,
@@ -57,7 +56,8 @@ def add_env_arguments(p: argparse.ArgumentParser) -> None:
         "env_id",
         type=env_id_arg,
         metavar="ENV_ID",
-        help="DeltaPID-v0, ExoPID-v0, ... or a scheduling env (DeltaSchedule-v0, ...)",
+        help="a registered env id (pidgym envs: pidgym.envs.registration.ENV_IDS, "
+        "SCHEDULE_ENV_IDS)",
     )
     p.add_argument(
         "--env-kwargs",
@@ -70,7 +70,8 @@ def add_env_arguments(p: argparse.ArgumentParser) -> None:
         type=Path,
         default=None,
         metavar="FILE",
-        help="DeltaPID-v0 only: CSV waypoints (t,x,y,z) instead of Table III",
+        help="CSV waypoints (t,x,y,z) for an env whose problem has a waypoints option "
+        "(the env kwarg waypoints)",
     )
     p.add_argument(
         "--n-envs",
@@ -86,17 +87,8 @@ def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
     if args.waypoints is not None:
         if not args.waypoints.exists():
             raise FileNotFoundError(f"waypoint file {args.waypoints} does not exist")
-        check_waypoints_file(args.waypoints, kw.get("ts", 1e-3))
         kw["waypoints"] = str(args.waypoints)
     return kw
-
-
-def check_waypoints_file(path: Path, ts: float) -> None:
-    """Refuse a waypoint CSV whose sampled Delta path would not fit in memory."""
-    from pidgym.systems.delta.path import Waypoints
-
-    wp = Waypoints.from_csv(path)
-    check_trajectory_size(wp.t_end, float(ts), "--waypoints", source=str(path))
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -170,7 +162,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError(
             f"train-rl needs the RL extra (pip install 'pidgym[rl]'): {exc}"
         ) from None
-    from pidgym.commands.common import fmt, write_result
+    from pidgym.cli_common import fmt, write_result
 
     cfg = TrainConfig(
         env_id=args.env_id,

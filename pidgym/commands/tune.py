@@ -16,9 +16,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pidgym.commands.common import (
+from pidgym.cli_common import (
     check_out_dir,
-    check_waypoints_value,
     fmt,
     nonneg_int,
     positive_int,
@@ -28,6 +27,7 @@ from pidgym.commands.common import (
 from pidgym.errors import ConfigError
 from pidgym.options import parse_options
 from pidgym.problems import available_problems, problem_info
+from pidgym.problems.registry import check_problem_options
 from pidgym.tuning.runner import DEFAULT_HELDOUT, RunSpec, run_tuning
 
 
@@ -105,7 +105,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "--model-set",
         default=None,
         metavar="NAME",
-        help="evaluate the goals over a model set, e.g. table-v (Delta), interface (exo)",
+        help="evaluate the goals over a model set the problem declares (docs/goals.md)",
     )
     p.add_argument(
         "--aggregate",
@@ -136,10 +136,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def spec_from_args(args: argparse.Namespace) -> RunSpec:
     """The :class:`RunSpec` of the command line."""
-    problem_info(args.problem)  # clear error for an unknown name
     options = parse_options(args.problem_option, what="problem option")
-    if "waypoints" in options:
-        check_waypoints_value(options["waypoints"], "--problem-option waypoints")
+    check_problem_options(args.problem, options, "--problem-option")  # before any work
     options.update(goal_options(args, options))
     return RunSpec(
         problem=args.problem,

@@ -1,5 +1,5 @@
 """``pidgym reproduce <plant> --tune``: run the paper's tuning study and print it beside the
-paper's printed gains (shared by the Delta and exoskeleton reproductions)."""
+paper's printed gains (for every plant whose command hooks name a ``TUNING_CAMPAIGN``)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from pidgym.commands.common import positive_int, seed_count, table
+from pidgym.cli_common import positive_int, seed_count, table
 
 
 def add_tune_arguments(p: argparse.ArgumentParser) -> None:
@@ -69,7 +69,7 @@ def run_tuning(
     print()
     print(f"Tuning study ({campaign}): tuned gains beside the paper's")
     print(table(["optimiser", "run", *gain_names, "tuning cost", "episode cost"], rows))
-    print("tuning cost: the problem's objective (Delta: flat-phase J, eq. 29; exo: eq. 33);")
+    print("tuning cost: the problem's objective (what the campaign's optimisers minimise);")
     print(
         "episode cost: the same gains simulated as `pidgym evaluate` does "
         f"(report with statistics: {res['report'] or res['out']})"

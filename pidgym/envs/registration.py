@@ -1,7 +1,8 @@
 """Registration of the pidgym Gymnasium environments (called on ``import pidgym``).
 
 Every env id is the generic :class:`~pidgym.envs.gain_env.GainTuningEnv` (and its native
-vector twin) over one registered problem; the env's keyword arguments are that problem's typed
+vector twin) over one registered problem, declared by the plant's catalogue
+(:func:`pidgym.registry.catalogue_entries`); the env's keyword arguments are that problem's typed
 options. Action/observation spaces, rewards and options of each env: docs/envs.md.
 """
 
@@ -9,20 +10,29 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-ENV_PROBLEMS = {"DeltaPID-v0": "delta", "ExoPID-v0": "exo", "LoopPID-v0": "loop"}
-"""Env id -> registered problem name."""
+from pidgym.registry import catalogue_entries
 
-SCHEDULE_ENV_PROBLEMS = {"DeltaSchedule-v0": "delta", "ExoSchedule-v0": "exo"}
-"""Multi-step gain-scheduling env id -> registered problem name (docs/scheduling.md)."""
 
-SEGMENTER_CLASSES = {
-    "delta": "pidgym.systems.delta.schedule:DeltaSegmenter",
-    "exo": "pidgym.systems.exo.schedule:ExoSegmenter",
-}
-"""Problem family -> its segmenter (what makes a problem schedulable segment by segment)."""
+def _declared(attribute: str) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for _, mapping in catalogue_entries(attribute):
+        out.update(mapping)
+    return out
 
-ENV_IDS = tuple(ENV_PROBLEMS)
-SCHEDULE_ENV_IDS = tuple(SCHEDULE_ENV_PROBLEMS)
+
+ENV_PROBLEMS: dict[str, str] = _declared("ENVS")
+"""Env id -> registered problem name, as the plant catalogues declare them (``ENVS``)."""
+
+SCHEDULE_ENV_PROBLEMS: dict[str, str] = _declared("SCHEDULE_ENVS")
+"""Multi-step gain-scheduling env id -> registered problem name (``SCHEDULE_ENVS``;
+docs/scheduling.md)."""
+
+SEGMENTER_CLASSES: dict[str, str] = _declared("SEGMENTERS")
+"""Problem family -> its segmenter, ``"module:Class"`` (``SEGMENTERS``): what makes a problem
+schedulable segment by segment."""
+
+ENV_IDS = tuple(sorted(ENV_PROBLEMS))
+SCHEDULE_ENV_IDS = tuple(sorted(SCHEDULE_ENV_PROBLEMS))
 
 ENTRY_POINT = "pidgym.envs.gain_env:GainTuningEnv"
 VECTOR_ENTRY_POINT = "pidgym.envs.gain_env:GainTuningVectorEnv"

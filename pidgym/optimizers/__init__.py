@@ -19,12 +19,12 @@ from pidgym.optimizers.base import (
     Optimizer,
     OptimizerConfig,
     UnknownOptionError,
-    load_optimizer,
 )
 from pidgym.optimizers.hypervolume import hypervolume
 from pidgym.optimizers.registry import (
     available_optimizers,
     get_optimizer_class,
+    load_optimizer,
     make_optimizer,
     register_optimizer,
     unregister_optimizer,

@@ -55,9 +55,7 @@ together (BAS: one direction, two antennae) overrides ``_resample_candidates`` a
 
 from __future__ import annotations
 
-import os
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 from typing import Any, ClassVar
 
 import numpy as np
@@ -98,7 +96,6 @@ __all__ = [
     "UnknownOptionError",
     "config_from_json",
     "config_to_json",
-    "load_optimizer",
     "make_config",
     "read_state_file",
     "seed_to_json",
@@ -319,12 +316,6 @@ class Optimizer(MultiObjectiveMixin, ResamplingMixin, StateMixin, ABC):
         """Reasons the algorithm should stop (empty list while it can continue)."""
         return list(self._stop())
 
-    def optimize(self, fitness: Callable[[np.ndarray], Any], budget: int, **kwargs: Any):
-        """Run :func:`pidgym.optimizers.minimize` with this optimiser (same keywords)."""
-        from pidgym.optimizers.minimize import minimize
-
-        return minimize(fitness, self.space, self, budget, **kwargs)
-
     @property
     def pending(self) -> bool:
         """Whether an ``ask()`` is waiting for its ``tell()``."""
@@ -335,13 +326,6 @@ class Optimizer(MultiObjectiveMixin, ResamplingMixin, StateMixin, ABC):
             f"{type(self).__name__}(dim={self.dim}, n_evals={self.n_evals}, "
             f"n_iters={self.n_iters}, best_f={self._best_f:g})"
         )
-
-
-def load_optimizer(
-    path: str | os.PathLike[str], constraint: ConstraintFn | None = None
-) -> Optimizer:
-    """Rebuild any optimiser saved by :meth:`Optimizer.save_state` (see there)."""
-    return Optimizer.load_state(path, constraint=constraint)
 
 
 def _match_rows(x: np.ndarray, X: np.ndarray) -> np.ndarray:

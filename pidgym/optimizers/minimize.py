@@ -27,7 +27,7 @@ from pidgym.optimizers.base import (
     read_state_file,
     seed_to_json,
 )
-from pidgym.optimizers.registry import make_optimizer
+from pidgym.optimizers.registry import load_optimizer, make_optimizer
 from pidgym.optimizers.resampling import ConstraintFn
 from pidgym.optimizers.result import OptimizeResult
 from pidgym.optimizers.scalarize import weighted_sum
@@ -252,7 +252,7 @@ def _resume(path: Path, fresh: Optimizer, constraint: ConstraintFn | None) -> Op
             f"checkpoint {path} was written with seed {meta.get('seed')!r}, this run uses "
             f"{seed_to_json(fresh.seed)!r}; use another checkpoint path or resume=False"
         )
-    saved = Optimizer.load_state(path, constraint=constraint)
+    saved = load_optimizer(path, constraint=constraint)
     if saved.space != fresh.space:
         raise ConfigError(f"checkpoint {path} was written for {saved.space!r}, not {fresh.space!r}")
     if saved.config != fresh.config:

@@ -17,6 +17,7 @@ again on ``available_optimizers(refresh=True)``. Names are lower case; a duplica
 from __future__ import annotations
 
 import importlib
+import os
 from typing import Any
 
 import numpy as np
@@ -24,6 +25,7 @@ import numpy as np
 from pidgym.errors import UnknownNameError
 from pidgym.optimizers.base import Optimizer
 from pidgym.optimizers.config import make_config
+from pidgym.optimizers.persistence import config_from_json, read_state_file
 from pidgym.optimizers.resampling import ConstraintFn
 from pidgym.optimizers.space import SearchSpace
 from pidgym.registry import Registry, qualname
@@ -144,3 +146,29 @@ def make_optimizer(
     cls = get_optimizer_class(name)
     cfg = make_config(cls.config_cls, name, **config)
     return cls(space, config=cfg, seed=seed, constraint=constraint)
+
+
+def load_optimizer(
+    path: str | os.PathLike[str],
+    constraint: ConstraintFn | None = None,
+    *,
+    expected: type[Optimizer] = Optimizer,
+) -> Optimizer:
+    """Rebuild an optimiser saved by :meth:`Optimizer.save_state`; it continues bit-identically.
+
+    The class is found by its registry name, else by its ``module:qualname``
+    (:func:`resolve_class`); ``expected`` (a subclass) is checked. The constraint callback is
+    code, not state: pass it again.
+    """
+    meta, arrays = read_state_file(path)
+    klass = resolve_class(meta["optimizer"], meta["class"])
+    if not issubclass(klass, expected):
+        raise TypeError(f"{path} holds a {klass.__name__}, not a {expected.__name__}")
+    space = SearchSpace.from_config(meta["space"])
+    config = klass.config_cls(**config_from_json(klass.config_cls, meta["config"]))
+    seed = meta["seed"]
+    if isinstance(seed, dict):
+        seed = np.random.SeedSequence(seed["entropy"], spawn_key=tuple(seed["spawn_key"]))
+    opt = klass(space, config=config, seed=seed, constraint=constraint)
+    opt._restore(meta, arrays)
+    return opt

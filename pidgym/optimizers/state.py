@@ -3,15 +3,15 @@
 :meth:`~StateMixin.state_dict` gathers the per-run attributes a subclass lists in
 ``state_keys`` and the base bookkeeping (best point, history, Pareto archive, hypervolume
 records, counters, the PCG64 state); :meth:`~StateMixin.save_state` writes them with
-:mod:`pidgym.optimizers.persistence` and :meth:`~StateMixin.load_state` rebuilds an optimiser
-that continues bit-identically.
+:mod:`pidgym.optimizers.persistence`; :func:`pidgym.optimizers.registry.load_optimizer` rebuilds
+an optimiser from such a file that continues bit-identically.
 """
 
 from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -19,17 +19,11 @@ from pidgym.optimizers.archive import ParetoArchive
 from pidgym.optimizers.persistence import (
     STATE_FORMAT,
     STATE_VERSION,
-    config_from_json,
     config_to_json,
-    read_state_file,
     seed_to_json,
     write_state_file,
 )
-from pidgym.optimizers.resampling import ConstraintFn
 from pidgym.optimizers.space import SearchSpace
-
-if TYPE_CHECKING:
-    from pidgym.optimizers.base import Optimizer
 
 
 class StateMixin:
@@ -120,31 +114,6 @@ class StateMixin:
         """
         meta, arrays = self.state_dict()
         return write_state_file(path, meta, arrays)
-
-    @classmethod
-    def load_state(
-        cls, path: str | os.PathLike[str], constraint: ConstraintFn | None = None
-    ) -> Optimizer:
-        """Rebuild an optimiser saved by :meth:`save_state`; it continues bit-identically.
-
-        Called on :class:`Optimizer` it returns an instance of the saved class; called on a
-        subclass it also checks the file holds that class. The constraint callback is code,
-        not state: pass it again.
-        """
-        meta, arrays = read_state_file(path)
-        from pidgym.optimizers.registry import resolve_class
-
-        klass = resolve_class(meta["optimizer"], meta["class"])
-        if not issubclass(klass, cls):
-            raise TypeError(f"{path} holds a {klass.__name__}, not a {cls.__name__}")
-        space = SearchSpace.from_config(meta["space"])
-        config = klass.config_cls(**config_from_json(klass.config_cls, meta["config"]))
-        seed = meta["seed"]
-        if isinstance(seed, dict):
-            seed = np.random.SeedSequence(seed["entropy"], spawn_key=tuple(seed["spawn_key"]))
-        opt = klass(space, config=config, seed=seed, constraint=constraint)
-        opt._restore(meta, arrays)
-        return opt
 
     def _restore(self, meta: dict[str, Any], arrays: dict[str, np.ndarray]) -> None:
         for key, kind in meta["kinds"].items():

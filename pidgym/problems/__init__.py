@@ -10,7 +10,6 @@ Plant modules are imported when a problem of theirs is built.
 
 from __future__ import annotations
 
-from pidgym.problems import builtin as _builtin  # noqa: F401  (registers the built-ins)
 from pidgym.problems.base import Problem, summary_stats
 from pidgym.problems.batch import EpisodeBatch
 from pidgym.problems.heldout import HELDOUT_ENTROPY, NOISE_SEED_HIGH, heldout_noise_seeds

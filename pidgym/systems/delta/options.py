@@ -17,7 +17,7 @@ import numpy as np
 from pidgym.options import Option, OptionSet
 from pidgym.problems.base import CONSTRAINT_OPTIONS, GOAL_OPTIONS
 from pidgym.systems.delta.episode import COSTS, DeltaRandomization
-from pidgym.systems.delta.path import Waypoints
+from pidgym.systems.delta.path import Waypoints, check_waypoints_value
 from pidgym.systems.delta.scenarios import DeltaScenario
 
 __all__ = ["DELTA_OPTIONS"]
@@ -71,6 +71,7 @@ DELTA_OPTIONS = OptionSet(
             "CSV of waypoints t,x,y,z (s, m); default Table III",
             none_ok=True,
             accept=(Waypoints, Path, list, tuple, np.ndarray),
+            check=check_waypoints_value,
         ),
         Option("ms_max_db", float, None, "peak |S| limit, dB (a 7th violation)", none_ok=True),
         Option("noise_seed", int, None, "fixed tuning noise seed", low=0, none_ok=True),

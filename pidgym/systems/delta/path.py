@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import csv
 import math
+import os
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -27,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from pidgym.errors import ShapeError, TrajectoryError, UnreachablePoseError
+from pidgym.errors import ConfigError, ShapeError, TrajectoryError, UnreachablePoseError
 from pidgym.systems.delta.motion_laws import get_motion_law
 from pidgym.systems.delta.robot import DeltaParams, ik_rates_k, stack_params
 
@@ -329,3 +330,67 @@ def joint_reference(
         theta_dot=_readonly(qd),
         theta_ddot=_readonly(qdd),
     )
+
+
+# ------------------------------------------------------------------------- size limits
+TRAJECTORY_BYTES_PER_SAMPLE = 512
+"""Memory of one control sample of one Delta episode (bytes; measured about 410 B with
+tracemalloc for ``evaluate delta``: joint reference, noise, states, torques), rounded up."""
+
+DEFAULT_TS = 1e-3
+"""Control period of the shipped Delta scenarios (s), used to size a waypoint option."""
+
+
+def physical_memory() -> int:
+    """Installed memory of this machine (bytes; 2**63 where unknown)."""
+    try:
+        return int(os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES"))
+    except (ValueError, OSError, AttributeError):  # pragma: no cover
+        return 2**63
+
+
+def check_trajectory_size(
+    t_end: float, ts: float, flag: str = "--waypoints", *, episodes: int = 1, source: str = ""
+) -> int:
+    """Refuse a Delta path whose sampled reference would not fit in memory; return samples.
+
+    The Delta trajectory is sampled at the control period ``ts`` (s) from 0 to the last
+    waypoint time ``t_end`` (s): ``round(t_end / ts) + 1`` samples, each about
+    :data:`TRAJECTORY_BYTES_PER_SAMPLE` bytes per episode.
+
+    Raises
+    ------
+    ConfigError
+        The estimate exceeds :func:`physical_memory`; the message names ``flag``, the
+        duration, the sample count and the estimate.
+    """
+    n = int(round(t_end / ts)) + 1 if math.isfinite(t_end / ts) else 2**63
+    need = n * TRAJECTORY_BYTES_PER_SAMPLE * max(1, episodes)
+    have = physical_memory()
+    if need > have:
+        raise ConfigError(
+            f"{flag} {source}: the path lasts {t_end:.6g} s, i.e. {n:.3g} samples at the "
+            f"control period {ts:g} s, needing about {need / 2**30:.3g} GiB; this machine has "
+            f"{have / 2**30:.3g} GiB: use shorter waypoint times"
+        )
+    return n
+
+
+def check_waypoints_value(value: Any, flag: str, ts: float = DEFAULT_TS) -> None:
+    """Size check (:func:`check_trajectory_size`) of a ``waypoints`` option value.
+
+    ``value`` is a CSV path, a :class:`Waypoints` or an ``(n, 4)`` list of rows ``t, x, y, z``
+    (s, m); ``""`` and ``"table3"`` (the paper's path) and anything else are left to the
+    problem's own validation.
+    """
+    if isinstance(value, Waypoints):
+        wp = value
+    elif isinstance(value, str | os.PathLike):
+        if str(value) in ("", "table3"):
+            return
+        wp = Waypoints.from_csv(value)
+    elif isinstance(value, list | tuple | np.ndarray):
+        wp = Waypoints.from_array(value, source=flag)
+    else:
+        return
+    check_trajectory_size(wp.t_end, ts, flag, source=str(value)[:80])

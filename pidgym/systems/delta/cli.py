@@ -1,4 +1,9 @@
-"""``pidgym evaluate delta`` and ``pidgym reproduce delta``."""
+"""``pidgym evaluate delta`` and ``pidgym reproduce delta``: the Delta's command hooks.
+
+The hooks every plant's command module defines (named by its catalogue's ``COMMANDS``):
+``add_evaluate_arguments``/``run_evaluate`` and ``add_reproduce_arguments``/``run_reproduce``;
+``TUNING_CAMPAIGN`` names the shipped campaign of ``pidgym reproduce delta --tune``.
+"""
 
 from __future__ import annotations
 
@@ -10,10 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from pidgym.commands.common import (
+from pidgym.cli_common import (
     check_out_dir,
     check_out_file,
-    check_trajectory_size,
     fmt,
     parse_kv,
     require_keys,
@@ -21,7 +25,6 @@ from pidgym.commands.common import (
     table,
     write_result,
 )
-from pidgym.commands.tuning_hook import add_tune_arguments, run_tuning
 from pidgym.controllers.pid import PIDGains, tf_eq23
 from pidgym.errors import ConfigError
 from pidgym.jsonio import atomic_write_text
@@ -33,6 +36,7 @@ from pidgym.systems.delta.paper import (
     PAPER_TABLES,
     paper_controllers,
 )
+from pidgym.systems.delta.path import check_trajectory_size
 from pidgym.systems.delta.record import delta_record
 from pidgym.systems.delta.scenarios import make_scenario
 
@@ -95,7 +99,6 @@ def add_reproduce_arguments(p: argparse.ArgumentParser) -> None:
         help="folder for figures, CSV and JSON (default results/delta)",
     )
     p.add_argument("--seed", type=seed_int, default=0, help="measurement-noise seed (default 0)")
-    add_tune_arguments(p)
 
 
 # ------------------------------------------------------------------------------- helpers
@@ -201,8 +204,15 @@ def _print_and_write(args: argparse.Namespace, rec: dict[str, Any], sc: Any) -> 
 
 
 # ------------------------------------------------------------------------------- reproduce
-def run_reproduce(args: argparse.Namespace) -> int:
-    """``pidgym reproduce delta``: Tables IV and VI side by side, Figs. 6-14, CSV and JSON."""
+TUNING_CAMPAIGN = "delta-paper"
+"""The shipped campaign that ``pidgym reproduce delta --tune`` runs."""
+
+
+def run_reproduce(args: argparse.Namespace) -> dict[str, tuple[Any, dict[str, Any], Any]]:
+    """``pidgym reproduce delta``: Tables IV and VI side by side, Figs. 6-14, CSV and JSON.
+
+    Returns the paper's printed design as ``label -> (gains, evaluate record, tuning cost)``
+    for the table of the tuning study (``--tune``)."""
     from pidgym.systems.delta.frequency_plots import plot_frequency_figures
     from pidgym.systems.delta.plots import plot_reference, plot_tracking_errors
 
@@ -351,20 +361,14 @@ def run_reproduce(args: argparse.Namespace) -> int:
         f"{len(figs)} figures in {out}"
     )
     sys.stdout.flush()
-    if getattr(args, "tune", False):
-        paper = next(r for r in records if r["controller"] == "paper" and r["case"] == "robust")
-        run_tuning(
-            "delta-paper",
-            out,
-            args,
-            {"paper eq. 32": (PAPER_STANDARD, paper, paper["frequency"]["flat_phase_j"])},
-        )
-    return 0
+    paper = next(r for r in records if r["controller"] == "paper" and r["case"] == "robust")
+    return {"paper eq. 32": (PAPER_STANDARD, paper, paper["frequency"]["flat_phase_j"])}
 
 
 __all__ = [
     "PAPER_STANDARD",
     "PAPER_TABLES",
+    "TUNING_CAMPAIGN",
     "add_evaluate_arguments",
     "add_reproduce_arguments",
     "gains_from_text",

@@ -1,4 +1,5 @@
-"""``pidgym evaluate exo`` and ``pidgym reproduce exo``."""
+"""``pidgym evaluate exo`` and ``pidgym reproduce exo``: the exoskeleton's command hooks (see
+:mod:`pidgym.systems.delta.cli` for the hooks a plant's command module defines)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from pidgym.commands.common import (
+from pidgym.cli_common import (
     check_out_dir,
     check_out_file,
     fmt,
@@ -17,7 +18,6 @@ from pidgym.commands.common import (
     table,
     write_result,
 )
-from pidgym.commands.tuning_hook import add_tune_arguments, run_tuning
 from pidgym.errors import ConfigError
 from pidgym.problems import make_problem
 from pidgym.systems.exo.paper import PAPER_TABLE_III, PAPER_TABLE_IV
@@ -61,7 +61,6 @@ def add_reproduce_arguments(p: argparse.ArgumentParser) -> None:
         metavar="DIR",
         help="folder for the figures and the JSON summary (default results/exo)",
     )
-    add_tune_arguments(p)
 
 
 def gains_from_text(text: str) -> np.ndarray:
@@ -110,8 +109,15 @@ def _controllers(preset: str) -> dict[str, np.ndarray]:
     return out
 
 
-def run_reproduce(args: argparse.Namespace) -> int:
-    """Step and sinusoid responses of the baselines in both presets, tables and figures."""
+TUNING_CAMPAIGN = "exo-paper"
+"""The shipped campaign that ``pidgym reproduce exo --tune`` runs."""
+
+
+def run_reproduce(args: argparse.Namespace) -> dict[str, tuple[Any, dict[str, Any], Any]]:
+    """Step and sinusoid responses of the baselines in both presets, tables and figures.
+
+    Returns the paper's Z-N design as ``label -> (gains, evaluate record, tuning cost)`` for the
+    table of the tuning study (``--tune``)."""
     from pidgym.systems.exo.plots import plot_angles, plot_currents, plot_errors
 
     out = check_out_dir(Path(args.out), "--out")
@@ -246,11 +252,9 @@ def run_reproduce(args: argparse.Namespace) -> int:
             )
     write_result(out / "exo_reproduce.json", {"results": records})
     print(f"figures and exo_reproduce.json written to {out}")
-    if getattr(args, "tune", False):
-        zn = next(
-            r
-            for r in records
-            if r["preset"] == "default" and r["test"] == "step" and r["controller"] == "paper Z-N"
-        )
-        run_tuning("exo-paper", out, args, {"paper Z-N": (zn["gains"], zn, zn["cost"])})
-    return 0
+    zn = next(
+        r
+        for r in records
+        if r["preset"] == "default" and r["test"] == "step" and r["controller"] == "paper Z-N"
+    )
+    return {"paper Z-N": (zn["gains"], zn, zn["cost"])}
