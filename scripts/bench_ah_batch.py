@@ -20,6 +20,7 @@ import time
 
 import numpy as np
 
+from pidgym.problems import make_fitness
 from pidgym.problems.registry import make_problem
 from pidgym.tuning.campaign_spec import CampaignSpec
 
@@ -55,7 +56,7 @@ def main() -> None:
             if sc is not None:
                 opts["scenario"] = sc
             prob = make_problem(name, **opts)
-            fit = prob.make_fitness(0)
+            fit = make_fitness(prob, 0)
             lo, hi = prob.space.lower, prob.space.upper
             t50.append(_ms_per_eval(fit, lo + (hi - lo) * rng.random((50, lo.size)), args.repeat))
             t3.append(_ms_per_eval(fit, lo + (hi - lo) * rng.random((3, lo.size)), args.repeat))

@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from pidgym.controllers.pid import PIDGains, tf_eq23
+from pidgym.problems import make_fitness
 from pidgym.systems.delta.monje import MonjeSpec, monje_evaluate, monje_evaluate_control
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -116,7 +117,7 @@ def _k_sweep(ks: tuple[int, ...]) -> None:
             cfg = {**p.optimizer_defaults, "resample_candidates": k}
             t0 = time.perf_counter()
             res = minimize(
-                p.make_fitness(0), p.space, "psode", 2500, seed=0, constraint=p.constraint,
+                make_fitness(p, 0), p.space, "psode", 2500, seed=0, constraint=p.constraint,
                 config=cfg,
             )  # fmt: skip
             dt = time.perf_counter() - t0

@@ -26,7 +26,7 @@ import numpy as np
 from pidgym.optimizers import minimize
 from pidgym.optimizers.hypervolume import hypervolume
 from pidgym.optimizers.pareto import nondominated_mask
-from pidgym.problems import make_problem
+from pidgym.problems import goal_losses, heldout_scenarios, make_fitness, make_problem
 from pidgym.tuning.pareto import dominates, hv_band, knee_point, plot_front, plot_hv
 
 GOALS = "gm>=6db;ms<=2"
@@ -37,7 +37,7 @@ REF = np.array([0.05, 2.0])  # (J rad²·rad/s, Ms): beyond every front seen; Ms
 def heldout_rms(problem, X: np.ndarray, n: int) -> np.ndarray:
     """Mean over ``n`` held-out noise seeds of the robust-scenario mean RMS joint error (deg);
     a diverged episode counts its documented penalty cost."""
-    ctxs, seeds = problem.heldout_scenarios(n, exclude=0)
+    ctxs, seeds = heldout_scenarios(problem, n, exclude=0)
     k = X.shape[0]
     rows = np.repeat(X, n, axis=0)
     batch = problem.evaluate(rows, [c for _ in range(k) for c in ctxs], np.tile(seeds, k))
@@ -59,13 +59,13 @@ def main() -> None:
         "delta-monje", goals=GOALS, objectives=OBJECTIVES, model_set="table-v", frequency=False
     )
     paper = problem.reference_gains()["paper eq. 32"][None, :]
-    Fp, Vp = problem.goal_losses(paper, 0)
+    Fp, Vp = goal_losses(problem, paper, 0)
     rms_p, div_p = heldout_rms(problem, paper, a.heldout)
     paper3 = np.array([Fp[0, 0], rms_p[0], Fp[0, 1]])
     if a.report:
         report(a, problem, paper, paper3, Vp, div_p)
         return
-    fitness = problem.make_fitness(0)
+    fitness = make_fitness(problem, 0)
     runs, curves = [], {}
     for budget in (int(b) for b in a.budgets.split(",")):
         curves[budget] = []

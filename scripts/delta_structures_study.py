@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from pidgym.jsonio import write_json
-from pidgym.problems import make_problem
+from pidgym.problems import make_problem, record_and_heldout
 from pidgym.tuning.runner import tuning_noise_seed
 
 PAYLOADS = (0.0, 0.25, 0.5)
@@ -45,7 +45,7 @@ def main() -> None:
                 r["problem"], **{**r["spec"]["problem_options"], "payload": payload}
             )
             x = np.asarray(r["best_x"], dtype=float)
-            _, ho = prob.record_and_heldout(x, args.heldout, tuning_noise_seed(r["seed"]))
+            _, ho = record_and_heldout(prob, x, args.heldout, tuning_noise_seed(r["seed"]))
             freq = (r.get("evaluate") or {}).get("frequency") or {}
             rows.append(
                 {

@@ -10,7 +10,7 @@ import scipy.optimize
 
 from pidgym.controllers.tuning_rules import apply_rule
 from pidgym.errors import ConfigError
-from pidgym.problems import available_problems, make_problem
+from pidgym.problems import available_problems, make_problem, record_at
 from pidgym.systems.loop import ah_batch
 from pidgym.systems.loop.ah import member_text, problem_names
 from pidgym.systems.loop.evaluate import evaluate_loop
@@ -56,7 +56,7 @@ def test_load_iae_of_a_well_damped_pi_is_one_over_ki():
     # error is exactly 1/ki (final-value theorem); a well-damped response has IAE ≈ IE.
     p = make_problem("ah-amigo-p1", member="T=1")
     g = apply_rule("amigo", *p.plant_tf, "pi")
-    rec = p.record_at(np.array([g["kp"], g["ki"]]), 0)
+    rec = record_at(p, np.array([g["kp"], g["ki"]]), 0)
     assert rec["feasible"]
     assert 1 / g["ki"] * (1 - 2e-3) <= rec["cost"] <= 1.1 / g["ki"]
     assert 1.2 < rec["metrics"]["ms"] < 1.45

@@ -194,7 +194,8 @@ def test_results_do_not_depend_on_executor_or_worker_count(tmp_path):
 
 # ------------------------------------------------------------------------------ failures
 class _Flaky(DeltaProblem):
-    """delta-monje whose fitness raises for one seed's noise seed (to test error records)."""
+    """delta-monje whose tuning evaluation raises for one seed's noise seed (to test error
+    records)."""
 
     OPTIONS = DeltaProblem.OPTIONS.extend([Option("fail_noise_seed", int, -1, "test only")])
 
@@ -202,15 +203,10 @@ class _Flaky(DeltaProblem):
         super().__init__(**kw)
         self.fail = self.options["fail_noise_seed"]
 
-    def make_fitness(self, noise_seed):
-        f = super().make_fitness(noise_seed)
-        if noise_seed == self.fail:
-
-            def boom(X):
-                raise RuntimeError("simulated failure")
-
-            return boom
-        return f
+    def evaluate_objective(self, X, contexts, noise_seeds):
+        if int(noise_seeds[0]) == self.fail:
+            raise RuntimeError("simulated failure")
+        return super().evaluate_objective(X, contexts, noise_seeds)
 
 
 register_problem(

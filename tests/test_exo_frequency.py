@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from pidgym.errors import ConfigError
+from pidgym.problems import goal_losses
 from pidgym.systems.exo.frequency import (
     closed_loop_matrix,
     exo_loop_figures,
@@ -215,7 +216,7 @@ def test_goal_values_worst_joint_and_model_set():
     gm = np.minimum(figs.gm_upper_db, -figs.gm_lower_db).min(axis=2)
     assert np.array_equal(vals["gm"][st], gm[st])
     assert np.all(np.isinf(vals["ms"][~st])) and np.all(vals["gm"][~st] == -np.inf)
-    F, V = prob.goal_losses(GAINS, 0)
+    F, V = goal_losses(prob, GAINS, 0)
     assert np.allclose(F[:, 1], np.minimum(vals["ms"], 1e6).max(axis=1))  # worst model
     assert np.allclose(F[:, 0], np.minimum(-vals["pm"], 1e6).max(axis=1))
     assert np.allclose(V[:, 0], np.clip(vals["ms"] - 1.6, 0, 1e6).max(axis=1))

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from pidgym.errors import ConfigError
-from pidgym.problems import make_problem
+from pidgym.problems import make_fitness, make_problem, tuning_score
 from pidgym.problems.model_sets import aggregate
 from pidgym.systems.exo.goals import EXO_GOAL_NAMES, MODEL_SETS
 from pidgym.systems.exo.scenarios import paper_zn_gains
@@ -95,7 +95,7 @@ def test_one_model_set_equals_the_nominal_evaluation():
     # test="both": the cost goal is the tuning objective (mean of the two tests)
     both = make_problem("exo-fitness-both")
     np.testing.assert_allclose(
-        both.goal_values(X2, ["cost"])["cost"][:, 0], both.objective_values(X2, 0), rtol=1e-12
+        both.goal_values(X2, ["cost"])["cost"][:, 0], tuning_score(both, X2, 0), rtol=1e-12
     )
 
 
@@ -127,7 +127,7 @@ def test_model_values_equal_direct_evaluations_and_aggregates(monkeypatch):
     assert np.all(worst >= cvar) and np.all(cvar >= mean)
     np.testing.assert_allclose(cvar, np.sort(v["iae"], axis=1)[:, -3:].mean(axis=1))
     f = make_problem("exo", model_set="interface", objectives="iae", aggregate="mean")
-    np.testing.assert_allclose(f.make_fitness(0)(X2), mean, rtol=1e-12)
+    np.testing.assert_allclose(make_fitness(f, 0)(X2), mean, rtol=1e-12)
 
 
 def test_posture_and_amplitude_models_move_the_motion():
@@ -144,7 +144,7 @@ def test_posture_and_amplitude_models_move_the_motion():
 
 def test_pareto_fitness_and_hard_goals():
     p = make_problem("exo", objectives="interaction_rms,peak_torque", goals="max_error<=30")
-    f, viol = p.make_fitness(0)(X2)
+    f, viol = make_fitness(p, 0)(X2)
     assert f.shape == (2, 2) and viol.shape == (2, 1)
     v = p.goal_values(X2, ["interaction_rms", "peak_torque", "max_error"])
     np.testing.assert_allclose(f, np.column_stack([v["interaction_rms"], v["peak_torque"]]))

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from pidgym.errors import ConfigError
-from pidgym.problems import make_problem
+from pidgym.problems import all_violations, make_fitness, make_problem
 from pidgym.problems.goals import (
     GOALS,
     UNDEFINED_LOSS,
@@ -204,17 +204,17 @@ def test_delta_simulation_goals_equal_the_batch_metrics():
 def test_problem_objectives_and_goal_constraints():
     p = make_problem("delta-monje", goals="gm>=6db;ms<=1.6", objectives="j,ms")
     X = p.space.sample(np.random.default_rng(1), 12)
-    f = p.make_fitness(0)(X)
+    f = make_fitness(p, 0)(X)
     assert f.shape == (12, 2)
     J, _ = p.monje_rows(X)
     np.testing.assert_allclose(f[:, 0], J, rtol=1e-12)  # nominal loop: J is Monje's J
-    V = p.all_violations(X)
+    V = all_violations(p, X)
     assert V.shape == (12, 8)  # 6 Monje specs + 2 goals
     ms = p.goal_values(X, ["ms"], 0)["ms"][:, 0]
     np.testing.assert_allclose(V[:, 7], np.maximum(0, ms - 1.6))
     # deb mode returns (f, violations); goals alone switch constraints on
     q = make_problem("delta", goals=["ms<=1.6"], objectives=["ms"], constraints="none")
-    fv = q.make_fitness(0)(X)
+    fv = make_fitness(q, 0)(X)
     assert isinstance(fv, tuple) and fv[1].shape == (12, 1)
     with pytest.raises(ConfigError, match="goal 'bogus_not_there'"):
         make_problem("delta", objectives="bogus_not_there")

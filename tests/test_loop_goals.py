@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pidgym.errors import ConfigError
-from pidgym.problems import make_problem
+from pidgym.problems import make_fitness, make_problem
 from pidgym.systems.loop.problem import loop_problem
 
 G3 = control.tf([1.0], [1.0, 3.0, 3.0, 1.0])
@@ -49,7 +49,7 @@ def test_worst_case_objective_over_a_model_set():
     x = np.array([[0.8, 0.3], [0.4, 0.2]])
     per_model = worst.goal_values(x, ["ms"], 0)["ms"]
     assert per_model.shape == (2, 4)
-    fw, fm = worst.make_fitness(0)(x)[0], mean.make_fitness(0)(x)[0]
+    fw, fm = make_fitness(worst, 0)(x)[0], make_fitness(mean, 0)(x)[0]
     np.testing.assert_allclose(fw, per_model.max(axis=1))
     np.testing.assert_allclose(fm, per_model.mean(axis=1))
     assert np.all(fw >= fm)
@@ -59,7 +59,7 @@ def test_goals_constrain_tuning_and_bad_names_are_errors():
     from pidgym.optimizers import minimize
 
     p = make_problem("loop", goals="ms<=1.3")
-    res = minimize(p.make_fitness(0), p.space, "de", 600, seed=0)
+    res = minimize(make_fitness(p, 0), p.space, "de", 600, seed=0)
     assert res.feasible
     assert p.goal_values(res.best_x[None], ["ms"], 0)["ms"][0, 0] <= 1.3 * (1 + 1e-9)
     with pytest.raises(ConfigError, match="model_set"):

@@ -13,7 +13,7 @@ import pytest
 import pidgym  # noqa: F401  (registers the environments)
 from pidgym.cli import main
 from pidgym.optimizers import available_optimizers, minimize
-from pidgym.problems import make_problem
+from pidgym.problems import make_fitness, make_problem
 from pidgym.systems.loop.problem import loop_problem
 
 EXAMPLE = Path(__file__).resolve().parent.parent / "docs" / "examples" / "loop_4th_order.toml"
@@ -72,7 +72,7 @@ def test_tune_toml_writes_gains_by_name_and_meets_the_constraint(tmp_path):
 def test_python_one_call_problem_every_optimizer_improves():
     G = control.tf([1.0], [1.0, 1.0])
     prob = loop_problem(G, structure="pi", delay=1.0, period=0.05, horizon=30.0, ms_max=1.4)
-    f = prob.make_fitness(0)
+    f = make_fitness(prob, 0)
     x0 = prob.space.sample(np.random.default_rng(0), 20)
     cost0, viol0 = f(x0)
     builtin = ("pso", "de", "psode", "ga", "bas", "ibas")

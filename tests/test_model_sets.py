@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from pidgym.errors import ConfigError, ShapeError
-from pidgym.problems import make_problem
+from pidgym.problems import make_fitness, make_problem
 from pidgym.problems.model_sets import ModelSet, aggregate
 from pidgym.systems.delta.goals import (
     MODEL_SETS,
@@ -99,8 +99,8 @@ def test_delta_worst_case_over_the_model_set():
     losses = {}
     for how in ("worst", "cvar", "mean"):
         p = make_problem("delta-monje", objectives="ms,j", model_set="table-v", aggregate=how)
-        losses[how] = p.make_fitness(0)(X)[0]
-    nominal = make_problem("delta-monje", objectives="ms,j").make_fitness(0)(X)[0]
+        losses[how] = make_fitness(p, 0)(X)[0]
+    nominal = make_fitness(make_problem("delta-monje", objectives="ms,j"), 0)(X)[0]
     assert np.all(losses["worst"] >= losses["cvar"]) and np.all(losses["cvar"] >= losses["mean"])
     p = make_problem("delta-monje", objectives="ms", model_set="table-v", aggregate="mean")
     vals = p.goal_values(X, ["ms"], 0)["ms"]

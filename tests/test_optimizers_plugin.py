@@ -98,7 +98,7 @@ def test_plugin_problem_is_found_and_tuned_like_a_built_in(plugin: str, tmp_path
     """``example-heater`` (entry-point group ``pidgym.problems``) works with every consumer."""
     import gymnasium as gym
 
-    from pidgym.problems import available_problems, make_problem
+    from pidgym.problems import available_problems, make_problem, record_at
     from pidgym.problems.registry import PROBLEMS
     from pidgym.tuning import RunSpec, run_tuning
 
@@ -110,7 +110,7 @@ def test_plugin_problem_is_found_and_tuned_like_a_built_in(plugin: str, tmp_path
         make_problem("example-heater", tau="5")  # typed options apply to plug-ins too
     rec = run_tuning(RunSpec("example-heater", "de", seed=0, budget=300), tmp_path / "r")
     # a PI on a first-order lag: more gain, less IAE; the tuned loop beats a weak controller
-    weak = prob.record_at(np.array([0.01, 0.001]), 0)["cost"]
+    weak = record_at(prob, np.array([0.01, 0.001]), 0)["cost"]
     assert rec["best_cost"] < 0.2 * weak and rec["evaluate"]["cost"] == rec["best_cost"]
     from pidgym.envs.gain_env import GainTuningEnv
     from pidgym.envs.registration import register_env

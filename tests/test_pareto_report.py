@@ -8,6 +8,7 @@ import json
 import numpy as np
 
 from pidgym.cli import main
+from pidgym.problems import goal_losses
 from pidgym.tuning.pareto import dominates, hv_band, knee_point, write_pareto
 
 
@@ -83,7 +84,7 @@ def test_report_fronts_marks_the_reference_and_counts_dominance(tmp_path):
 
     p = make_problem("delta-monje", objectives="j,ms")
     ref = p.reference_gains()["paper eq. 32"][None, :]
-    L, _ = p.goal_losses(ref, 0)
+    L, _ = goal_losses(p, ref, 0)
     better, worse = L[0] * 0.9, L[0] * 1.1  # one design dominates the paper, one does not
     recs = {
         "nsga2": [

@@ -12,7 +12,7 @@ pytest.importorskip("stable_baselines3")
 from pidgym.cli import main  # noqa: E402
 from pidgym.errors import ConfigError  # noqa: E402
 from pidgym.optimizers import minimize  # noqa: E402
-from pidgym.problems.base import make_fitness  # noqa: E402
+from pidgym.problems import context_fitness  # noqa: E402
 from pidgym.rl.compare import (  # noqa: E402
     CompareConfig,
     OptimizerRun,
@@ -41,7 +41,7 @@ def test_lockstep_runs_equal_separate_minimize_calls(short_path):
     run_lockstep(task, runs)
     for r in runs:
         ref = minimize(
-            make_fitness(task, ctx, 3),
+            context_fitness(task, ctx, 3),
             task.space,
             r.name,
             budget=r.budget,

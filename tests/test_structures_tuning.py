@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from pidgym.optimizers import make_optimizer
-from pidgym.problems import make_problem
+from pidgym.problems import make_fitness, make_problem
 
 OPTIMIZERS = ("pso", "de", "psode", "ga", "bas", "ibas")
 
@@ -15,7 +15,7 @@ OPTIMIZERS = ("pso", "de", "psode", "ga", "bas", "ibas")
 @pytest.mark.parametrize("structure", ["pid", "pid2dof", "fopid", "adrc"])
 def test_every_optimizer_improves_on_its_initial_best(structure, short_path_csv):
     prob = make_problem("delta", controller=structure, waypoints=short_path_csv)
-    fitness = prob.make_fitness(0)
+    fitness = make_fitness(prob, 0)
     for name in OPTIMIZERS:
         opt = (
             make_optimizer(name, prob.space, seed=3, pop_size=8)

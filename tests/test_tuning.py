@@ -17,7 +17,7 @@ import pytest
 from pidgym.cli import main
 from pidgym.errors import ConfigError, UnknownNameError
 from pidgym.options import parse_options
-from pidgym.problems import heldout_noise_seeds
+from pidgym.problems import evaluate_record, heldout_noise_seeds, heldout_scores, make_fitness
 from pidgym.tuning import RunSpec, available_problems, make_problem, run_tuning
 from pidgym.tuning.runner import deterministic_view, seed_sequences, tuning_noise_seed
 
@@ -50,7 +50,7 @@ def test_registry_lists_all_problems_and_rejects_unknown():
 
 def test_delta_monje_fitness_matches_the_paper_numbers():
     p = make_problem("delta-monje", constraints="deb")
-    J, V = p.make_fitness(0)(PAPER_X[None, :])
+    J, V = make_fitness(p, 0)(PAPER_X[None, :])
     # notes §4.4: J = 3.408e-3 rad²·rad/s with Tf = Td/10 (eq. 23), all specs met
     assert J.shape == (1,) and V.shape == (1, 6)
     assert J[0] == pytest.approx(3.408e-3, rel=5e-3)
@@ -61,7 +61,7 @@ def test_delta_monje_resample_mode_uses_the_cheap_constraint():
     p = make_problem("delta-monje")  # constraints="resample"
     assert p.constraint is not None and p.optimizer_defaults == {"max_resample": 50}
     X = p.space.sample(np.random.default_rng(1), 30)
-    f = p.make_fitness(0)(X)
+    f = make_fitness(p, 0)(X)
     assert isinstance(f, np.ndarray) and f.shape == (30,)
     v = p.constraint(X)
     assert v.shape == (30, 6) and np.all(v >= 0)
@@ -84,7 +84,7 @@ def test_monje_cache_does_not_change_values():
 
 def test_delta_tracking_batched_equals_single_and_skips_infeasible_rows():
     p = make_problem("delta-tracking", waypoints=SHORT_PATH, constraints="deb")
-    fit = p.make_fitness(123)
+    fit = make_fitness(p, 123)
     X = np.vstack([PAPER_X, [1000.0, 2000.0, 0.055], [5.0, 0.02, 0.0002]])
     f, v = fit(X)
     assert np.all(v[:2] == 0) and (v[2] > 0).any()
@@ -93,7 +93,7 @@ def test_delta_tracking_batched_equals_single_and_skips_infeasible_rows():
         fi, _ = fit(X[i : i + 1])
         assert fi[0] == f[i]
     # a different noise seed changes the cost (the fitness really is noisy)
-    f2, _ = p.make_fitness(124)(X[:1])
+    f2, _ = make_fitness(p, 124)(X[:1])
     assert f2[0] != f[0]
 
 
@@ -276,17 +276,17 @@ def test_exo_problems_fitness_and_variants():
     p = make_problem("exo-fitness")
     assert p.space.dim == 6 and p.options["preset"] == "default"
     X = np.vstack([exo.paper_zn_gains(), p.space.sample(np.random.default_rng(0), 2)])
-    f = p.make_fitness(0)(X)
+    f = make_fitness(p, 0)(X)
     assert f.shape == (3,) and np.all(np.isfinite(f))
     both = make_problem("exo-fitness-both")
     sin = make_problem("exo-fitness", test="sinusoid")
-    fb = both.make_fitness(0)(X[:1])
-    fs = sin.make_fitness(0)(X[:1])
+    fb = make_fitness(both, 0)(X[:1])
+    fs = make_fitness(sin, 0)(X[:1])
     assert fb[0] == pytest.approx((f[0] + fs[0]) / 2, rel=1e-12)
     paper = make_problem("exo-fitness-paper")
     assert paper.options["preset"] == "paper"
-    ho = p.heldout(X[0], 3, 0)
+    ho = heldout_scores(p, X[0], 3, 0)
     assert ho["n"] == 3 and ho["kind"] == "randomised scenarios"
-    rec = p.evaluate_record(X[0], 0)
+    rec = evaluate_record(p, X[0], 0)
     assert rec["preset"] == "default" and rec["test"] == "step"
     assert len(rec["metrics"]["rmse_rad"]) == 2

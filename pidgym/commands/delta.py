@@ -25,7 +25,7 @@ from pidgym.commands.tuning_hook import add_tune_arguments, run_tuning
 from pidgym.controllers.pid import PIDGains, tf_eq23
 from pidgym.errors import ConfigError
 from pidgym.jsonio import atomic_write_text
-from pidgym.problems import make_problem
+from pidgym.problems import make_problem, record_at
 from pidgym.systems.delta.episode import cartesian_errors_mm, evaluate_delta, joint_errors_deg
 from pidgym.systems.delta.monje import MonjeSpec
 from pidgym.systems.delta.paper import (
@@ -140,7 +140,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
     g, tf_given = gains_from_text(args.gains, args.form)
     problem = make_problem("delta", **problem_options_from_args(args, tf_given))
     x = [float(g.kp), float(g.ti), float(g.td)] + ([float(g.tf)] if tf_given else [])
-    rec = problem.record_at(np.array(x), args.seed)
+    rec = record_at(problem, np.array(x), args.seed)
     return _print_and_write(args, rec, problem.default_context())
 
 
@@ -154,7 +154,7 @@ def _evaluate_structure(args: argparse.Namespace) -> int:
     problem = make_problem("delta", **opts)
     require_keys(values, problem.space.names)
     x = np.array([values[n] for n in problem.space.names])
-    rec = problem.record_at(x, args.seed)
+    rec = record_at(problem, x, args.seed)
     return _print_and_write(args, rec, problem.default_context())
 
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from pidgym.commands.common import fmt, parse_kv, require_keys, table, write_result
 from pidgym.options import parse_options
-from pidgym.problems import Problem, make_problem
+from pidgym.problems import Problem, make_problem, record_at
 
 
 def add_generic_arguments(p: argparse.ArgumentParser) -> None:
@@ -59,7 +59,7 @@ def run_generic(name: str, argv: Sequence[str]) -> int:
     add_generic_arguments(p)
     args = p.parse_args(list(argv))
     problem = make_problem(name, **parse_options(args.problem_option, what="problem option"))
-    rec = problem.record_at(gains_vector(problem, args.gains), args.seed)
+    rec = record_at(problem, gains_vector(problem, args.gains), args.seed)
     print_record(problem, rec)
     if args.json is not None:
         write_result(args.json, rec)

@@ -19,7 +19,7 @@ from pidgym.commands.common import (
 )
 from pidgym.commands.tuning_hook import add_tune_arguments, run_tuning
 from pidgym.errors import ConfigError
-from pidgym.problems import make_problem
+from pidgym.problems import make_problem, record_at
 from pidgym.systems.exo.paper import PAPER_TABLE_III, PAPER_TABLE_IV
 from pidgym.systems.exo.pid import GAIN_NAMES, PAPER_ZN_GAINS
 from pidgym.systems.exo.scenarios import METRIC_KEYS, PRESETS, TESTS, exo_ziegler_nichols
@@ -83,7 +83,7 @@ def run_evaluate(args: argparse.Namespace) -> int:
         check_out_file(args.json, "--json")
     gains = gains_from_text(args.gains)
     problem = make_problem("exo", preset=args.preset, test=args.test)
-    rec = problem.record_at(gains, args.seed)
+    rec = record_at(problem, gains, args.seed)
     rows = []
     for key in METRIC_KEYS:
         rows.append([key, *rec["metrics"][key]])

@@ -2,14 +2,14 @@
 
 The environments only wrap a :class:`~pidgym.problems.base.Problem` (by registry name or
 instance; keyword arguments are the problem's typed options, so ``gym.make("DeltaPID-v0",
-randomize="false")`` is an error naming the option, not a randomised env). The same
-:meth:`Problem.evaluate` is what optimisers minimise and what RL agents are rewarded with
-(``reward = -objective``), so metaheuristics and RL are scored by exactly the same function.
+randomize="false")`` is an error naming the option, not a randomised env). The reward is
+``-score(batch, problem)`` (:func:`pidgym.problems.score`), the number the optimisers
+minimise, so metaheuristics and RL are scored by exactly the same function.
 
 * :class:`GainTuningEnv`: one-step episodes. ``reset`` draws a context (seeded from
   ``self.np_random``) and a noise seed, the observation describes the context; ``step(action)``
   maps the action in ``[-1, 1]^dim`` to gains through ``problem.space.from_action``, simulates
-  the whole episode, returns ``reward = -objective``, ``terminated=True`` and every metric in
+  the whole episode, returns ``reward = -score``, ``terminated=True`` and every metric in
   ``info``. Actions must be real numbers (bool, str and complex actions are rejected).
 * :class:`GainTuningVectorEnv`: ``num_envs`` such episodes simulated in one batched call,
   sub-env ``i`` seeded with ``seed + i`` (so it equals ``num_envs`` single envs), autoreset
@@ -29,7 +29,7 @@ from gymnasium.vector import AutoresetMode
 
 from pidgym.errors import ConfigError, ShapeError
 from pidgym.optimizers.space import SearchSpace
-from pidgym.problems import Problem, make_problem
+from pidgym.problems import Problem, make_problem, score
 from pidgym.problems.heldout import NOISE_SEED_HIGH
 
 
@@ -116,7 +116,7 @@ class GainTuningEnv(gym.Env[np.ndarray, np.ndarray]):
         a = _check_action(self.problem.space, action, self.action_space.shape)
         gains = self.problem.space.from_action(a)[None, :]
         batch = self.problem.evaluate(gains, [self._context], np.array([self._noise_seed]))
-        reward = float(-self.problem.objective_of(batch)[0])
+        reward = float(-score(batch, self.problem)[0])
         info = batch.info(0)
         info["gains"] = gains[0].copy()
         info["noise_seed"] = self._noise_seed
@@ -212,7 +212,7 @@ class GainTuningVectorEnv(gym.vector.VectorEnv):
             "final_info": final_info,
             "_final_info": np.ones(self.num_envs, dtype=bool),
         }
-        rewards = -np.asarray(self.problem.objective_of(batch), dtype=np.float64)
+        rewards = -score(batch, self.problem)
         terminations = np.ones(self.num_envs, dtype=bool)
         truncations = np.zeros(self.num_envs, dtype=bool)
         return self._obs.copy(), rewards, terminations, truncations, infos

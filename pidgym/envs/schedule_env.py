@@ -9,7 +9,8 @@ its whole state carried (plant, controller integrators and filters, the episode'
 
 Reward: ``r_k = −(J_{0..k} − J_{0..k−1})`` with ``J_{0..k}`` the episode cost of the
 trajectory simulated so far (``J_{0..−1} = 0``), so the rewards of an episode sum to
-−(its episode cost), up to rounding; the last step has ``terminated=True`` and
+−(its episode cost), up to rounding — the problem's score (:func:`pidgym.problems.score`;
+scheduling requires ``objective="cost"``); the last step has ``terminated=True`` and
 ``info["episode_cost"]`` (exactly the one-step env's cost when the gains are the same in
 every segment, for the same options and seed). A diverged run stops; its remaining steps
 give reward 0 and the observation's diverged flag is set.
@@ -70,6 +71,11 @@ def split_options(problem: str | Problem, options: dict[str, Any]) -> tuple[Prob
     cls = segmenter_class(family)
     mine = set(cls.OPTIONS.options)
     task = build_problem(problem, {k: v for k, v in options.items() if k not in mine})
+    if task.objective != "cost":
+        raise ConfigError(
+            f"scheduling envs reward the episode cost segment by segment, but this problem "
+            f"minimises {task.objective!r}; use objective='cost'"
+        )
     return task, cls(task, **{k: v for k, v in options.items() if k in mine})
 
 

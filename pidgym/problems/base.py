@@ -1,35 +1,22 @@
-"""The one problem abstraction: what every plant implements once, and all else consumes.
+"""Shared defaults for plant problems: the base class a plant package may build on.
 
-A :class:`Problem` pairs a plant with its gain search space, its typed options, its scenario
-("context") distribution and one batched :meth:`Problem.evaluate`. The Gymnasium envs
-(reward = ``-objective``), the optimisers' fitness (:meth:`Problem.make_fitness`), the tuning
-runs and campaigns (:meth:`Problem.record_and_heldout`), the RL evaluator and the reports
-(:meth:`Problem.figures`) see a plant only through this class, so a new plant is one module
-and a registry entry (:mod:`pidgym.problems.registry`), and RL and metaheuristics are scored
-by exactly the same numbers.
+:class:`Problem` resolves the typed options once, parses the goal options, sets up the
+constraint mode and gives the defaults of :class:`~pidgym.problems.protocol.ProblemProtocol`
+a plant need not change: contexts (the default context for tuning, cycled for held-out), no
+constraints, no goals, a record of one context, no figures, a generic description. A plant
+implements ``default_context``, ``draw_context``, ``observe``, ``evaluate`` and ``record``
+and sets ``space`` and ``observation_space``.
 
-Objective and cost
-------------------
-``evaluate`` returns an :class:`~pidgym.problems.batch.EpisodeBatch` whose ``cost`` is the
-simulated episode cost (finite; a diverged run carries the problem's documented penalty).
-The tuning **objective** is that cost (``objective = "cost"``, the default) or one metric of
-the batch (e.g. the Delta paper's flat-phase cost ``"flat_phase_j"``), :meth:`objective_of`.
-A problem may compute its objective without simulating (:meth:`objective_values`).
-
-Constraints
------------
-:meth:`violations` gives cheap constraint violations ``(n, k)`` (``>= 0``), used according to
-the option ``constraints`` when the problem declares it: ``"none"``; ``"resample"`` — the
-optimiser's ask-time constraint (infeasible proposals are re-drawn ``max_resample`` times,
-what is still infeasible is ranked by Deb's rules); ``"deb"`` — the fitness returns
-``(f, violations)`` and Deb's feasibility rules rank them. When
-:attr:`skip_infeasible` is true, infeasible rows are not simulated and get the constant
-objective ``2 × divergence_penalty`` (they are ranked by violation alone, Deb's rule 2).
+Generic code never calls more than the protocol: the score, the fitness, goals and
+violations, records and held-out scores are free functions of :mod:`pidgym.problems`
+(:mod:`~pidgym.problems.score`, :mod:`~pidgym.problems.fitness`,
+:mod:`~pidgym.problems.records`).
 
 Seeds
 -----
-Tuning uses one noise seed per run (:meth:`tuning_noise_seed`); every candidate sees the same
-noise. Held-out re-scoring uses the one held-out stream (:mod:`pidgym.problems.heldout`).
+Tuning uses one noise seed per run (:meth:`Problem.tuning_noise_seed`); every candidate sees
+the same noise. Held-out re-scoring uses the one held-out stream
+(:mod:`pidgym.problems.heldout`).
 """
 
 from __future__ import annotations
@@ -37,6 +24,8 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable, Mapping, Sequence
+from functools import partial
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -46,22 +35,17 @@ from pidgym.errors import ConfigError, ShapeError
 from pidgym.optimizers.space import SearchSpace
 from pidgym.options import Option, OptionSet
 from pidgym.problems.batch import EpisodeBatch
-from pidgym.problems.heldout import heldout_noise_seeds, heldout_rng
-from pidgym.problems.problem_goals import GOAL_OPTIONS, ProblemGoals, _parse_goal_options
-from pidgym.problems.problem_records import ProblemRecords, summary_stats
+from pidgym.problems.fitness import all_violations
+from pidgym.problems.goal_options import GOAL_OPTIONS, parse_goal_options
+from pidgym.problems.heldout import heldout_rng
 
 __all__ = [
     "CONSTRAINT_OPTIONS",
     "GOAL_OPTIONS",
-    "Fitness",
     "Problem",
     "finite_or_none",
-    "make_fitness",
     "require",
-    "summary_stats",
 ]
-
-Fitness = Callable[[np.ndarray], Any]
 
 CONSTRAINT_OPTIONS = (
     Option(
@@ -76,13 +60,11 @@ CONSTRAINT_OPTIONS = (
 """Options of every problem with cheap constraints."""
 
 
-class Problem(ProblemGoals, ProblemRecords, ABC):
+class Problem(ABC):
     """A plant's gain-tuning problem (see the module docstring).
 
     Subclasses declare :attr:`OPTIONS`, set :attr:`space` and :attr:`observation_space` in
     ``__init__`` (after ``super().__init__(**options)``) and implement the abstract methods.
-    Goal handling comes from :class:`~pidgym.problems.problem_goals.ProblemGoals`, records
-    and reports from :class:`~pidgym.problems.problem_records.ProblemRecords`.
 
     Attributes
     ----------
@@ -97,7 +79,13 @@ class Problem(ProblemGoals, ProblemRecords, ABC):
     observation_space : gymnasium.spaces.Box
         What :meth:`observe` returns.
     objective : str
-        ``"cost"`` or the metric the optimisers minimise (module docstring).
+        What :func:`~pidgym.problems.score` reads: ``"cost"`` or a metric key.
+    heldout_objective : str or None
+        What held-out episodes are scored by; ``None``: the objective.
+    goals, objectives : tuple of Goal
+        Hard goals and goals to minimise (options ``goals``, ``objectives``).
+    constraint_mode : {"none", "resample", "deb"}
+        How violations are used (:mod:`pidgym.problems.fitness`; hard goals imply ``deb``).
     constraint : callable or None
         Cheap ask-time constraint for the optimiser (``constraints="resample"``).
     optimizer_defaults : dict
@@ -135,16 +123,16 @@ class Problem(ProblemGoals, ProblemRecords, ABC):
         self.space: SearchSpace
         self.observation_space: gym.spaces.Box
         self.objective: str = "cost"
+        self.heldout_objective: str | None = None
         self.constraint: Callable[[np.ndarray], np.ndarray] | None = None
         self.optimizer_defaults: dict[str, Any] = {}
         mode = self.options.get("constraints", "none")
         self.constraint_mode: str = mode
-        self.goals, self.objectives = _parse_goal_options(self.options, self.GOAL_NAMES, owner)
-        self._own_constraints = mode != "none"
+        self.goals, self.objectives = parse_goal_options(self.options, self.GOAL_NAMES, owner)
         if self.goals and mode == "none":
             mode = self.constraint_mode = "deb"  # hard goals need a constraint mode
         if mode == "resample":
-            self.constraint = self.all_violations
+            self.constraint = partial(all_violations, self)
             self.optimizer_defaults = {"max_resample": int(self.options["max_resample"])}
 
     # ---------------------------------------------------------------- contexts
@@ -175,11 +163,6 @@ class Problem(ProblemGoals, ProblemRecords, ABC):
         ctxs = self.tuning_contexts()
         return [ctxs[i % len(ctxs)] for i in range(int(n))]
 
-    def heldout_scenarios(self, n: int, exclude: int | None = None) -> tuple[list[Any], np.ndarray]:
-        """``(contexts, noise_seeds)`` of ``n`` held-out episodes from the one stream."""
-        seeds = heldout_noise_seeds(n, exclude=exclude)
-        return self.heldout_contexts(n), seeds
-
     def heldout_context_rng(self) -> np.random.Generator:
         """The held-out stream's generator for this family's scenario draws."""
         return heldout_rng(self.heldout_key)
@@ -199,59 +182,69 @@ class Problem(ProblemGoals, ProblemRecords, ABC):
         """Simulate gains ``X (n, dim)`` (physical units), one context and noise seed per row,
         in one batched call."""
 
-    def objective_of(self, batch: EpisodeBatch) -> np.ndarray:
-        """The tuning objective ``(n,)`` of an evaluated batch."""
-        if self.objective == "cost":
-            return batch.cost
-        return np.asarray(batch.metrics[self.objective], dtype=float)
-
-    def objective_values(self, X: np.ndarray, noise_seed: int) -> np.ndarray:
-        """Objective of the rows of ``X`` on the tuning contexts (their mean), ``(n,)``."""
-        ctxs = self.tuning_contexts()
-        n = X.shape[0]
-        rows = np.concatenate([X] * len(ctxs), axis=0)
-        contexts = [c for c in ctxs for _ in range(n)]
-        batch = self.evaluate(rows, contexts, np.full(rows.shape[0], int(noise_seed)))
-        return self.objective_of(batch).reshape(len(ctxs), n).mean(axis=0)
-
     def violations(self, X: np.ndarray) -> np.ndarray:
         """Cheap constraint violations ``(n, k)`` (``>= 0``) of gain rows; none by default."""
         return np.zeros((np.atleast_2d(X).shape[0], 0))
 
-    def make_fitness(self, noise_seed: int) -> Fitness:
-        """Batched fitness ``X (n, dim) -> f (n,)`` or ``(f, violations)`` (module docstring).
-
-        With option ``objectives`` ``f`` is their aggregated losses (``(n, m)`` for ``m >= 2``,
-        a Pareto front); hard ``goals`` add violation columns (:meth:`all_violations`).
-        """
-        seed = self.tuning_noise_seed(noise_seed)
-        if self.objectives or self.goals:
-            return self._goal_fitness(seed)
-        mode = self.constraint_mode
-        penalty = 2.0 * self.divergence_penalty
-
-        def fitness(X: np.ndarray):
-            X = self.check_gains(X)
-            n = X.shape[0]
-            viol = None
-            ok = np.ones(n, dtype=bool)
-            if mode != "none":
-                viol = self.violations(X)
-                ok = ~(viol > 0).any(axis=1)
-            if mode == "none" or not self.skip_infeasible:
-                f = self.objective_values(X, seed)
-            else:
-                f = np.full(n, penalty)
-                idx = np.flatnonzero(ok)
-                if idx.size:
-                    f[idx] = self.objective_values(X[idx], seed)
-            return (f, viol) if mode == "deb" else f
-
-        return fitness
-
     def tuning_noise_seed(self, derived: int) -> int:
         """The noise seed a tuning run uses, given the one derived from its seed."""
         return int(derived)
+
+    # ---------------------------------------------------------------- goals
+    def goal_values(self, X: np.ndarray, names: Sequence[str], noise_seed: int) -> dict:
+        """Goal values ``name -> (n, k)`` of gain rows over the problem's ``k`` models, in the
+        units of :data:`pidgym.problems.goals.GOALS`; none by default."""
+        raise ConfigError(f"problem {self.name or type(self).__name__} computes no goals")
+
+    # ---------------------------------------------------------------- records
+    @abstractmethod
+    def record(self, X: np.ndarray, batch: EpisodeBatch, i: int, seed: int) -> dict[str, Any]:
+        """The JSON record ``pidgym evaluate`` writes for row ``i`` of ``batch`` (gains
+        ``X[i]``, noise seed ``seed``)."""
+
+    def record_contexts(self) -> list[Any]:
+        """Contexts of the ``evaluate`` record (default: the default context)."""
+        return [self.default_context()]
+
+    def combine_records(self, records: list[dict[str, Any]]) -> dict[str, Any]:
+        """One record from the records of :meth:`record_contexts` (default: the only one)."""
+        return records[0]
+
+    def heldout_extras(self, batch: EpisodeBatch, noise_seeds: np.ndarray) -> dict[str, Any]:
+        """Family-specific additions to the held-out summary (``kind`` at least)."""
+        return {"kind": "noise seeds" if self.uses_noise else "held-out contexts"}
+
+    # ---------------------------------------------------------------- reports
+    def reference_gains(self) -> dict[str, np.ndarray]:
+        """Published gains to compare tuned ones with (label -> ``(dim,)``), if any."""
+        return {}
+
+    def figures(
+        self, gains: Mapping[str, np.ndarray], out_dir: Path, prefix: str = ""
+    ) -> dict[str, Path]:
+        """Plant-specific figures of labelled gain vectors (PNG files in ``out_dir``)."""
+        return {}
+
+    def record_summary(self, record: Mapping[str, Any]) -> list[tuple[str, Any]]:
+        """``(column, value)`` pairs of an ``evaluate`` record for report tables."""
+        if not record:
+            return []
+        return [("cost", record.get("cost")), ("diverged", record.get("diverged"))]
+
+    def gains_dict(self, x: np.ndarray) -> dict[str, float]:
+        """Gains ``x (dim,)`` by name."""
+        return dict(zip(self.space.names, np.asarray(x, dtype=float).tolist(), strict=True))
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-ready description: name, family, options, search space, labels."""
+        return {
+            "name": self.name,
+            "plant": self.family,
+            "options": dict(self.options),
+            "space": self.space.to_config(),
+            "cost": self.cost_label,
+            "heldout": self.heldout_label,
+        }
 
 
 def finite_or_none(v: float) -> float | None:
@@ -263,21 +256,3 @@ def require(condition: bool, message: str) -> None:
     """Raise :class:`ConfigError` with ``message`` unless ``condition``."""
     if not condition:
         raise ConfigError(message)
-
-
-def make_fitness(
-    problem: Problem, context: Any | None = None, noise_seed: int = 0
-) -> Callable[[np.ndarray], np.ndarray]:
-    """Batched fitness ``f(X (n, dim)) -> objective (n,)`` with one fixed context and noise seed.
-
-    Every candidate sees the same scenario and the same noise sample path, so differences in
-    cost come from the gains alone (common random numbers).
-    """
-    ctx = problem.default_context() if context is None else context
-
-    def fitness(x: np.ndarray) -> np.ndarray:
-        arr = problem.check_gains(x)
-        n = arr.shape[0]
-        return problem.objective_of(problem.evaluate(arr, [ctx] * n, np.full(n, int(noise_seed))))
-
-    return fitness

@@ -1,8 +1,8 @@
 """The result of simulating a population: one :class:`EpisodeBatch` per ``evaluate`` call.
 
-Every consumer of a :class:`~pidgym.problems.base.Problem` — the Gymnasium envs (reward =
-``-cost``), the optimisers' fitness, the campaign records, the RL evaluator and the reports —
-reads this one structure, so all of them score gains by exactly the same numbers.
+Every consumer of a problem — the Gymnasium envs, the optimisers' fitness, the campaign
+records, the RL evaluator and the reports — reads this one structure through one
+:func:`pidgym.problems.score`, so all of them score gains by exactly the same numbers.
 """
 
 from __future__ import annotations
@@ -23,7 +23,9 @@ class EpisodeBatch:
     Attributes
     ----------
     cost : ndarray, shape (n,)
-        The episode cost (finite: diverged runs carry the task's documented penalty).
+        The episode cost (finite: diverged runs carry the task's documented penalty). A batch
+        of an analysis alone (a problem's ``evaluate_objective`` without simulating,
+        ``extra["simulated"]`` false) carries its objective here.
     diverged : ndarray of bool, shape (n,)
         Whether the simulation of the row diverged (and was stopped early).
     metrics : dict of str -> ndarray

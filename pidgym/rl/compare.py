@@ -8,7 +8,7 @@ Two settings (:data:`SETTINGS`):
     ``c`` episodes is the deterministic policy's gains after the updates those ``c`` episodes
     paid for (label ``ppo``), and — the optimisers' convention — the best gains it has
     simulated so far (label ``ppo (best seen)``). Each optimiser minimises
-    ``make_fitness(problem, default_context, noise_seed=seed)`` with ``budget`` evaluations;
+    ``context_fitness(problem, default_context, noise_seed=seed)`` with ``budget`` evaluations;
     its recommendation at ``c`` evaluations is the best of its first ``c`` evaluated rows.
 ``randomized``
     Scenarios drawn per episode (the problem's ``RANDOMIZED_OPTIONS``, e.g. payload and plant
@@ -57,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from pidgym.problems import score
 from pidgym.provenance import provenance
 from pidgym.rl.compare_config import (
     CHECKPOINT_UNIT,
@@ -226,7 +227,7 @@ def run_comparison(
             np.tile(scen.noise_seeds, len(part)),
             np.tile(scen.observations, (len(part), 1)),
         )
-        cost = evaluate_gains(problem, g, tiled).cost.reshape(len(part), len(scen))
+        cost = score(evaluate_gains(problem, g, tiled), problem).reshape(len(part), len(scen))
         for k, key in enumerate(part):
             costs[key] = cost[k]
     log(f"  scoring: {len(keys) * len(scen)} held-out episodes in {time.perf_counter() - t0:.1f} s")

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from pidgym.problems import Problem
+from pidgym.problems import Problem, objective_batch, score
 from pidgym.problems.heldout import NOISE_SEED_HIGH
 from pidgym.rl.compare_config import CompareConfig
 from pidgym.rl.evaluate import ScenarioSet
@@ -66,7 +66,7 @@ def run_lockstep(
 ) -> None:
     """Advance every run until its budget (or its own stop rule); one batched call per round.
 
-    Each run's ask/tell sequence is exactly that of ``minimize(make_fitness(problem, context,
+    Each run's ask/tell sequence is exactly that of ``minimize(context_fitness(problem, context,
     noise_seed), problem.space, name, budget, seed=seed)``.
     """
     from pidgym.optimizers import make_optimizer
@@ -88,7 +88,8 @@ def run_lockstep(
             ctxs.extend([r.context] * len(X))
             noise.extend([r.noise_seed] * len(X))
         allX = np.concatenate(Xs, axis=0)
-        cost = problem.evaluate(allX, ctxs, np.asarray(noise, dtype=np.int64)).cost
+        batch = objective_batch(problem, allX, ctxs, np.asarray(noise, dtype=np.int64))
+        cost = score(batch, problem)
         k = 0
         for r, X in zip(active, Xs, strict=True):
             f = cost[k : k + len(X)]

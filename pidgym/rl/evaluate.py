@@ -2,9 +2,10 @@
 
 A :class:`ScenarioSet` is a fixed, seeded list of episodes — contexts (scenarios), their
 observations and their measurement-noise seeds. :func:`evaluate_policy` asks a
-:class:`~pidgym.rl.policies.GainPolicy` for its gains on the set's observations and simulates
-all episodes in **one** batched :meth:`Problem.evaluate` call: the very function the
-environments reward with and the optimisers minimise. A PPO policy, a SAC policy, an
+:class:`~pidgym.rl.policies.GainPolicy` for its gains on the set's observations, simulates
+all episodes in **one** batched :meth:`Problem.evaluate` call and scores them with
+:func:`pidgym.problems.score`: the very number the environments reward with (``-score``) and
+the optimisers minimise. A PPO policy, a SAC policy, an
 optimiser's fixed gains and a per-context table are therefore scored identically.
 
 Held-out scenarios
@@ -30,7 +31,7 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from pidgym.errors import ConfigError
-from pidgym.problems import EpisodeBatch, Problem
+from pidgym.problems import EpisodeBatch, Problem, score
 from pidgym.problems.heldout import NOISE_SEED_HIGH, heldout_noise_seeds
 from pidgym.rl.policies import GainPolicy
 
@@ -127,7 +128,8 @@ class PolicyEvaluation:
     Attributes
     ----------
     cost : ndarray, shape (n,)
-        Episode cost per scenario (the problem's one cost function).
+        The score per scenario (:func:`pidgym.problems.score`: the problem's objective, the
+        episode cost unless it minimises a metric).
     diverged : ndarray of bool, shape (n,)
     gains : ndarray, shape (n, dim)
         The gains the policy chose per scenario (physical units).
@@ -172,14 +174,14 @@ def evaluate_gains(problem: Problem, gains: np.ndarray, scenarios: ScenarioSet) 
 def evaluate_policy(
     policy: GainPolicy, problem: Problem, scenarios: ScenarioSet
 ) -> PolicyEvaluation:
-    """Score ``policy`` on ``scenarios`` with the problem's episode cost (module docstring)."""
+    """Score ``policy`` on ``scenarios`` with :func:`pidgym.problems.score` (module docstring)."""
     if policy.space != problem.space:
         raise ConfigError(
             f"the policy acts in {policy.space!r}, the problem needs {problem.space!r}"
         )
     gains = np.asarray(policy.gains(scenarios.observations), dtype=float)
     batch = evaluate_gains(problem, gains, scenarios)
-    return PolicyEvaluation(batch.cost.copy(), batch.diverged.copy(), gains, batch)
+    return PolicyEvaluation(score(batch, problem), batch.diverged.copy(), gains, batch)
 
 
 def evaluate_many(
@@ -210,5 +212,5 @@ def evaluate_many(
     for k in range(len(policies)):
         idx = np.arange(k * n, (k + 1) * n)
         sub = batch.select(idx)
-        out.append(PolicyEvaluation(sub.cost.copy(), sub.diverged.copy(), gains[k], sub))
+        out.append(PolicyEvaluation(score(sub, problem), sub.diverged.copy(), gains[k], sub))
     return out

@@ -14,9 +14,11 @@ Conventions for the one-step envs (one step = one whole closed-loop episode):
 * ``seed(s)`` makes the next ``reset`` seed sub-env ``i`` with ``s + i`` (as SB3 and the
   native env do), so row ``i`` equals a single env reset with ``seed = s + i`` and stepped
   with the same actions;
-* the training reward is a documented, monotone transform of the episode cost
-  (:data:`REWARDS`); ``infos[i]["cost"]`` and ``infos[i]["episode"]["r"] = -cost`` always hold
-  the untransformed cost, so logs stay in cost units;
+* the training reward is a documented, monotone transform of the episode's score
+  (:func:`pidgym.problems.score`, minus the env's reward; the episode cost unless the problem
+  minimises a metric) (:data:`REWARDS`); ``infos[i]["cost"]`` and
+  ``infos[i]["episode"]["r"] = -cost`` always hold that untransformed score, so logs stay in
+  its units;
 * :attr:`BatchedGainVecEnv.n_episodes` counts every simulated episode (the budget unit) and
   :attr:`BatchedGainVecEnv.trace` records ``(episodes so far, best cost so far, batch mean
   cost)`` after every step, with the best gains seen in :attr:`BatchedGainVecEnv.best_gains`.
@@ -135,9 +137,9 @@ class BatchedGainVecEnv(VecEnv):
         self._actions = None
         if self.multi_step:
             return self._step_schedule(actions)
-        obs, _, term, trunc, info = self.venv.step(actions)
+        obs, r, term, trunc, info = self.venv.step(actions)
         final = info["final_info"]
-        cost = np.asarray(final["cost"], dtype=float)
+        cost = -np.asarray(r, dtype=float)  # the env rewards -score (pidgym.problems.score)
         rewards = self._reward(cost).astype(np.float32)
         gains = np.asarray(final["gains"], dtype=float)
         infos = self._episode_end(info, cost, gains, trunc & ~term)

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from pidgym.jsonio import atomic_write_text, write_json
+from pidgym.problems.fitness import goal_losses
 
 
 def knee_point(F: np.ndarray) -> int:
@@ -211,7 +212,7 @@ def report_fronts(
     marks = {}
     if len(goals) == len(axes):
         for lab, x in problem.reference_gains().items():
-            L, _ = problem.goal_losses(np.asarray(x, dtype=float)[None, :], 0)
+            L, _ = goal_losses(problem, np.asarray(x, dtype=float)[None, :], 0)
             marks[lab] = np.array([g.from_loss(L[0, j]) for j, g in enumerate(goals)])
         losses = [np.column_stack([g.loss(F[:, j]) for j, g in enumerate(goals)]) for F in fronts]
     allF = np.vstack(fronts)

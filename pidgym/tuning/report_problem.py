@@ -41,7 +41,7 @@ def _problem_of(rec: Mapping[str, Any] | None):
 
 def _reference_lines(rec: Mapping[str, Any], n_heldout: int) -> list[str]:
     """The published gains scored like a run (tuning cost with run seed 0's noise seed)."""
-    from pidgym.problems import make_problem
+    from pidgym.problems import make_fitness, make_problem, record_and_heldout
     from pidgym.tuning.runner import tuning_noise_seed
 
     try:
@@ -50,12 +50,12 @@ def _reference_lines(rec: Mapping[str, Any], n_heldout: int) -> list[str]:
         lines = []
         noise = tuning_noise_seed(0)
         for label, x in refs.items():
-            out = prob.make_fitness(noise)(x[None, :])
+            out = make_fitness(prob, noise)(x[None, :])
             f, v = out if isinstance(out, tuple) else (out, None)
             viol = 0.0 if v is None else float(np.sum(v))
             if prob.constraint is not None:
                 viol += float(np.sum(prob.constraint(x[None, :])))
-            _, ho = prob.record_and_heldout(x, n_heldout, noise)
+            _, ho = record_and_heldout(prob, x, n_heldout, noise)
             lines.append(
                 f"Reference, {label} {np.round(x, 5).tolist()}: tuning cost {_fmt(float(f[0]))}"
                 f" ({'feasible' if viol == 0 else f'violation {_fmt(viol)}'}), held-out median "

@@ -27,7 +27,7 @@ import numpy as np
 from pidgym.controllers.tuning_rules import apply_rule, rules
 from pidgym.errors import ConfigError
 from pidgym.jsonio import to_jsonable, write_json
-from pidgym.problems import make_problem
+from pidgym.problems import evaluate_record, make_problem, tuning_score
 from pidgym.provenance import provenance
 
 TF_RATIO = 10.0
@@ -99,7 +99,8 @@ def run_rule(
     structure = getattr(structure, "structure", "pi")
     g = apply_rule(rule, num, den, delay, structure, **dict(rule_options or {}))
     x = rule_gains(problem, g)
-    evaluate = problem.evaluate_record(x, 0)
+    evaluate = evaluate_record(problem, x, 0)
+    best = float(tuning_score(problem, x[None, :], problem.tuning_noise_seed(0))[0])
     viol = evaluate.get("violations") or {}
     scenario = popts.get("scenario")
     run_id = f"{problem_name}{'@' + scenario if scenario else ''}/rule:{rule}"
@@ -114,13 +115,13 @@ def run_rule(
         "problem_options": popts,
         "best_x": x.tolist(),
         "best_gains": problem.gains_dict(x),
-        "best_cost": float(evaluate["cost"]),
+        "best_cost": best,
         "best_violation": float(max(viol.values(), default=0.0)),
         "feasible": bool(evaluate.get("feasible", True)),
         "n_evals": 1,
         "n_iters": 0,
         "stop_reasons": ["rule"],
-        "history": [[1, float(evaluate["cost"])]],
+        "history": [[1, best]],
         "cost_label": problem.cost_label,
         "heldout_label": problem.heldout_label,
         "heldout": {"n": 0, "scores": []},

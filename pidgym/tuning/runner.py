@@ -50,7 +50,7 @@ import numpy as np
 
 from pidgym.errors import ConfigError
 from pidgym.jsonio import atomic_write_text, to_jsonable, write_json
-from pidgym.problems import make_problem
+from pidgym.problems import make_fitness, make_problem, record_and_heldout
 from pidgym.problems.heldout import NOISE_SEED_HIGH
 from pidgym.provenance import provenance
 
@@ -292,7 +292,7 @@ def _run_tuning(
 
     opt_ss, _ = seed_sequences(spec.seed)
     noise_seed = config["seeds"]["tuning_noise_seed"]
-    fitness = problem.make_fitness(noise_seed)
+    fitness = make_fitness(problem, noise_seed)
     resumed = bool(resume and ckpt.exists())
     from pidgym.tuning.pareto import FrontTrace, write_run_front
 
@@ -324,7 +324,7 @@ def _run_tuning(
             f"run {spec.run_id} found no point with a finite cost in {res.n_evals} evaluations"
         )
     t1 = time.perf_counter()
-    evaluate, heldout = problem.record_and_heldout(best_x, int(spec.heldout), noise_seed)
+    evaluate, heldout = record_and_heldout(problem, best_x, int(spec.heldout), noise_seed)
     t_ho = time.perf_counter() - t1
     record: dict[str, Any] = {
         "run_id": spec.run_id,

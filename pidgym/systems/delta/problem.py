@@ -115,6 +115,7 @@ class DeltaProblem(DeltaConstraints, DeltaReports, Problem):
         self._models: tuple | None = None
         self._goal_cache: dict[tuple[bytes, str], np.ndarray] = {}
         self.objective = o["objective"]
+        self.heldout_objective = "cost"
         self.uses_noise = self.objective == "cost"
         self.skip_infeasible = self.objective == "cost"
         self._cache: dict[bytes, tuple[float, np.ndarray]] = {}
@@ -238,13 +239,25 @@ class DeltaProblem(DeltaConstraints, DeltaReports, Problem):
             batch.violations = self.violations(x)
         return batch
 
-    def objective_values(self, X: np.ndarray, noise_seed: int) -> np.ndarray:
-        """J from the (memoised) frequency analysis, or the simulated cost without the
-        frequency figures."""
+    def evaluate_objective(
+        self,
+        X: np.ndarray,
+        contexts: Sequence[DeltaScenario],
+        noise_seeds: Sequence[int] | np.ndarray,
+    ) -> EpisodeBatch:
+        """What :func:`pidgym.problems.score` reads, cheaply: J from the (memoised) frequency
+        analysis alone (no simulation; the batch's cost is J, ``extra["simulated"]`` false),
+        or the simulated episodes without the frequency figures."""
+        x = self.check_gains(X)
         if self.objective == "flat_phase_j":
-            return self.monje_rows(X)[0]
-        n = X.shape[0]
-        return self._simulate(X, [self.scenario] * n, np.full(n, int(noise_seed)), None).cost
+            J = self.monje_rows(x)[0]
+            return EpisodeBatch(
+                cost=J,
+                diverged=np.zeros(x.shape[0], dtype=bool),
+                metrics={"flat_phase_j": J},
+                extra={"simulated": False, "contexts": list(contexts)},
+            )
+        return self._simulate(x, list(contexts), np.asarray(noise_seeds), None)
 
     def tuning_noise_seed(self, derived: int) -> int:
         """The option ``noise_seed`` if set, else the run's derived seed."""

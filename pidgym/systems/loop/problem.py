@@ -179,20 +179,19 @@ class LoopProblem(Problem):
         seeds = self._seeds(X, noise_seed) if self.spec.noise > 0 else None
         return loop_goal_values(self.spec, self.check_gains(X), names, self.model_set, seeds)
 
-    def make_fitness(self, noise_seed: int):
-        """``X -> f`` or ``(f, violations)`` from one fast evaluation per call (with goals or
-        objectives: the generic goal fitness of :class:`Problem`)."""
-        if self.objectives or self.goals:
-            return super().make_fitness(noise_seed)
-        seed = self.tuning_noise_seed(noise_seed)
-        mode = self.constraint_mode
-
-        def fitness(X: np.ndarray):
-            x = self.check_gains(X)
-            r = self._run(x, None, self._seeds(x, seed), full=False)
-            return (r["cost"], r["violations"]) if mode == "deb" else r["cost"]
-
-        return fitness
+    def evaluate_objective(
+        self, X: np.ndarray, contexts: Sequence[Any], noise_seeds: Sequence[int] | np.ndarray
+    ) -> EpisodeBatch:
+        """The optimisers' fast path: cost and violations as :meth:`evaluate` gives them, with
+        only the frequency figures the constraints need (no metrics)."""
+        x = self.check_gains(X)
+        r = self._run(x, contexts, noise_seeds, full=False)
+        return EpisodeBatch(
+            cost=r["cost"],
+            diverged=np.asarray(r["metrics"]["diverged"], dtype=bool),
+            extra={"violation_names": r["violation_names"], "contexts": list(contexts)},
+            violations=r["violations"],
+        )
 
     # ---------------------------------------------------------------- records
     def record(self, X: np.ndarray, batch: EpisodeBatch, i: int, seed: int) -> dict[str, Any]:
