@@ -18,6 +18,11 @@ Optional capabilities are discovered, not inherited:
     goal values ``name -> (n, k)`` over the ``k`` models (``goals``/``objectives`` options);
 ``heldout_objective : str``
     what held-out episodes are scored by, when not the objective;
+``GOAL_UNITS : dict``
+    the problem's own units of goals whose library unit is "problem unit" (Pareto labels);
+``plant_tf`` or ``spec.plant``
+    a continuous LTI plant ``(num, den, delay)`` or state space, for the classical tuning
+    rules (:func:`pidgym.tuning.rules.lti_plant_of`);
 scheduling segments
     a segmenter registered for the problem's ``family``
     (:func:`pidgym.envs.registration.register_segmenter`).
