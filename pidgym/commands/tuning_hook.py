@@ -37,23 +37,30 @@ def run_tuning(
     campaign: str,
     out: Path,
     args: argparse.Namespace,
-    paper_rows: Mapping[str, tuple[Mapping[str, float], Any, Any]],
+    paper_rows: Mapping[str, tuple[Mapping[str, float], Mapping[str, Any]]],
 ) -> dict[str, Any]:
     """Run the campaign into ``out/tuning`` and print median and best runs per optimiser.
 
-    ``paper_rows`` maps a label to ``(gains, evaluate_record, tuning_cost)`` of the paper's own
-    gains, so they are printed in the same table.
+    ``paper_rows`` maps a label to ``(gains, evaluate_record)`` of the paper's own gains, so
+    they are printed in the same table; their tuning cost is the campaign problem's
+    :func:`~pidgym.problems.score.tuning_score` at the tuning noise seed of run seed 0.
     """
+    import numpy as np
+
+    from pidgym.problems import make_problem, tuning_score
     from pidgym.tuning import run_shipped_campaign
+    from pidgym.tuning.runner import tuning_noise_seed
 
     res = run_shipped_campaign(campaign, out / "tuning", seeds=args.seeds, workers=args.workers)
-    gain_names: list[str] = []
-    for rec in res["records"]:
-        if rec.get("status") == "ok":
-            gain_names = list(rec["best_gains"])
-            break
+    first = next((rec for rec in res["records"] if rec.get("status") == "ok"), None)
+    gain_names: list[str] = list(first["best_gains"]) if first else []
     rows: list[list[Any]] = []
-    for label, (gains, ev, cost) in paper_rows.items():
+    for label, (gains, ev) in paper_rows.items():
+        cost = None
+        if first is not None:
+            problem = make_problem(first["problem"], **first["spec"]["problem_options"])
+            x = np.array([[float(gains[n]) for n in problem.space.names]])
+            cost = float(tuning_score(problem, x, tuning_noise_seed(0))[0])
         rows.append([label, "printed", *[gains.get(n) for n in gain_names], cost, ev.get("cost")])
     for which in ("median", "best"):
         for opt, rec in res[which].items():

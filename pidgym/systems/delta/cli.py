@@ -208,10 +208,10 @@ TUNING_CAMPAIGN = "delta-paper"
 """The shipped campaign that ``pidgym reproduce delta --tune`` runs."""
 
 
-def run_reproduce(args: argparse.Namespace) -> dict[str, tuple[Any, dict[str, Any], Any]]:
+def run_reproduce(args: argparse.Namespace) -> dict[str, tuple[Any, dict[str, Any]]]:
     """``pidgym reproduce delta``: Tables IV and VI side by side, Figs. 6-14, CSV and JSON.
 
-    Returns the paper's printed design as ``label -> (gains, evaluate record, tuning cost)``
+    Returns the paper's printed design as ``label -> (gains, evaluate record)``
     for the table of the tuning study (``--tune``)."""
     from pidgym.systems.delta.frequency_plots import plot_frequency_figures
     from pidgym.systems.delta.plots import plot_reference, plot_tracking_errors
@@ -362,7 +362,7 @@ def run_reproduce(args: argparse.Namespace) -> dict[str, tuple[Any, dict[str, An
     )
     sys.stdout.flush()
     paper = next(r for r in records if r["controller"] == "paper" and r["case"] == "robust")
-    return {"paper eq. 32": (PAPER_STANDARD, paper, paper["frequency"]["flat_phase_j"])}
+    return {"paper eq. 32": (PAPER_STANDARD, paper)}
 
 
 __all__ = [

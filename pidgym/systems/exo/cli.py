@@ -113,10 +113,10 @@ TUNING_CAMPAIGN = "exo-paper"
 """The shipped campaign that ``pidgym reproduce exo --tune`` runs."""
 
 
-def run_reproduce(args: argparse.Namespace) -> dict[str, tuple[Any, dict[str, Any], Any]]:
+def run_reproduce(args: argparse.Namespace) -> dict[str, tuple[Any, dict[str, Any]]]:
     """Step and sinusoid responses of the baselines in both presets, tables and figures.
 
-    Returns the paper's Z-N design as ``label -> (gains, evaluate record, tuning cost)`` for the
+    Returns the paper's Z-N design as ``label -> (gains, evaluate record)`` for the
     table of the tuning study (``--tune``)."""
     from pidgym.systems.exo.plots import plot_angles, plot_currents, plot_errors
 
@@ -257,4 +257,4 @@ def run_reproduce(args: argparse.Namespace) -> dict[str, tuple[Any, dict[str, An
         for r in records
         if r["preset"] == "default" and r["test"] == "step" and r["controller"] == "paper Z-N"
     )
-    return {"paper Z-N": (zn["gains"], zn, zn["cost"])}
+    return {"paper Z-N": (zn["gains"], zn)}
