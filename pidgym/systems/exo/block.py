@@ -1,8 +1,9 @@
 """The exoskeleton closed loop on blocks of rows: the one per-sample body of the simulation.
 
 :func:`advance_kernel` advances the rows of a batch over the samples ``k0 <= k < k1``; the
-one-shot :func:`pidgym.systems.exo.simulate.simulate_exo` calls it once (``k0 = 0``, ``k1 = n_steps + 1``)
-and :class:`pidgym.systems.exo.segment.ExoSegments` once per segment, so both run the same code.
+one-shot :func:`pidgym.systems.exo.simulate.simulate_exo` calls it once (``k0 = 0``,
+``k1 = n_steps + 1``) and :class:`pidgym.systems.exo.segment.ExoSegments` once per segment, so
+both run the same code.
 
 Layout (docs/performance.md, "Round 2: exoskeleton row blocks"): the rows are cut into blocks
 of at most ``block`` rows (one numba thread per block, ``prange``). Inside a block every
@@ -66,8 +67,9 @@ from pidgym.systems.exo.block_layout import (
 )
 from pidgym.systems.exo.block_rhs import _human_block, _rhs_block
 from pidgym.systems.exo.human_kernel import KIND_SEGMENTS, KIND_STEP, TP_KIND, TP_TABLE
+from pidgym.systems.exo.linear_law import law_sample
 from pidgym.systems.exo.motor import _bounds_row
-from pidgym.systems.exo.pid import CV_SIZE, CV_TS, pid_sample_row
+from pidgym.systems.exo.pid import CV_AW, CV_SIGN, CV_SIZE, CV_TS, CV_TT, pid_sample_row
 from pidgym.systems.exo.robot import PV_SIZE
 
 
@@ -136,7 +138,7 @@ def _static_after(tp: np.ndarray, b: int, seg: np.ndarray, seg_n: np.ndarray) ->
 
 @kernel
 def _advance_block(
-    r0, nb, k0, k1, xs, gains, pv, cv, tp, seg, seg_n, smp, smp_h, smp_n,
+    r0, nb, k0, k1, xs, gains, pv, cv, law, lout, xc, tp, seg, seg_n, smp, smp_h, smp_n,
     dt, n_steps, rec_every, err_lim, vel_lim, rec, acc, stop,
 ):  # fmt: skip
     """Advance the rows ``r0 .. r0 + nb - 1`` (``nb <= BLK``) over the samples
@@ -169,7 +171,7 @@ def _advance_block(
             for r in range(nb):
                 if W[OLIVE * BLK + r] > 0.5 and nctrl[r] > 0 and k % nctrl[r] == 0:
                     sampled = True
-                    _digital_sample(r, W)
+                    _digital_sample(r, r0 + r, W, law, lout, xc)
             if sampled:
                 _rhs_block(nb, W, OX, OHC, OK1)
         # ---- sample t_k: accumulate, record, check divergence
@@ -226,15 +228,35 @@ def _advance_block(
 
 
 @kernel
-def _digital_sample(r: int, W: np.ndarray) -> None:
-    """One sample of the digital controller for row ``r`` of the block (both joints): the
-    held command, previous error, integrator and derivative states of ``W`` updated from the
-    interaction torque of the current derivative rows ``OK1``."""
+def _plant_row(r: int, W: np.ndarray) -> np.ndarray:
+    """The packed plant row of block row ``r`` as a ``(1, PV_SIZE)`` array."""
     pv_r = np.empty((1, PV_SIZE))
-    g_r = np.empty((1, 6))
-    cv_r = np.empty((1, CV_SIZE))
     for m in range(PV_SIZE):
         pv_r[0, m] = W[(OP + m) * BLK + r]
+    return pv_r
+
+
+@kernel
+def _digital_sample(
+    r: int, b: int, W: np.ndarray, law: np.ndarray, lout: np.ndarray, xc: np.ndarray
+) -> None:
+    """One sample of the digital controller for row ``r`` of the block, batch row ``b`` (both
+    joints), from the interaction torque of the current derivative rows ``OK1``: with a law
+    (``xc`` has states, :mod:`pidgym.systems.exo.linear_law`) its sample updates ``xc[b]``,
+    otherwise the digital PID updates the previous error, integrator and derivative states of
+    ``W``; either way the held command of ``W`` is set."""
+    if xc.shape[2] > 0:
+        for j in range(2):
+            lo, hi = _bounds_row(W[(OX + 2 + j) * BLK + r], _plant_row(r, W), 0)
+            W[(OX + 10 + j) * BLK + r] = law_sample(
+                b, j, W[(OK1 + AUX_T + j) * BLK + r], W[(OC + CV_SIGN) * BLK + r], lo, hi,
+                W[(OC + CV_AW) * BLK + r], W[(OC + CV_TT) * BLK + r], W[(OC + CV_TS) * BLK + r],
+                law, lout, xc,
+            )  # fmt: skip
+        return
+    pv_r = _plant_row(r, W)
+    g_r = np.empty((1, 6))
+    cv_r = np.empty((1, CV_SIZE))
     for m in range(6):
         g_r[0, m] = W[(OG + m) * BLK + r]
     for m in range(CV_SIZE):
@@ -253,7 +275,7 @@ def _digital_sample(r: int, W: np.ndarray) -> None:
 
 @parallel_kernel
 def advance_kernel(
-    k0, k1, xs, gains, pv, cv, tp, seg, seg_n, smp, smp_h, smp_n,
+    k0, k1, xs, gains, pv, cv, law, lout, xc, tp, seg, seg_n, smp, smp_h, smp_n,
     dt, n_steps, rec_every, err_lim, vel_lim, rec, acc, stop, block,
 ):  # fmt: skip
     """Advance every row over the samples ``k0 <= k < k1`` in place, blocks of ``block``
@@ -267,6 +289,10 @@ def advance_kernel(
         States (module docstring of :mod:`pidgym.systems.exo.simulate`), read and written.
     gains (B, 6), pv (B, PV_SIZE), cv (B, CV_SIZE)
         Gains, packed plant and controller rows (this segment's).
+    law, lout, xc
+        Packed discrete controller law and its states (:mod:`pidgym.systems.exo.linear_law`;
+        ``xc`` read and written); with ``nx = 0`` (:func:`~pidgym.systems.exo.linear_law.
+        empty_law`) the rows run the exoskeleton's PID.
     tp, seg, seg_n, smp, smp_h, smp_n
         Packed human motions (:func:`pidgym.systems.exo.human_pack.pack_motions`).
     dt : float
@@ -289,6 +315,6 @@ def advance_kernel(
         r0 = ib * bs
         nb = min(bs, n - r0)
         _advance_block(
-            r0, nb, k0, k1, xs, gains, pv, cv, tp, seg, seg_n, smp, smp_h, smp_n,
+            r0, nb, k0, k1, xs, gains, pv, cv, law, lout, xc, tp, seg, seg_n, smp, smp_h, smp_n,
             dt, n_steps, rec_every, err_lim, vel_lim, rec, acc, stop,
         )  # fmt: skip

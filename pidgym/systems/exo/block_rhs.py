@@ -7,7 +7,8 @@ configuration flags, :func:`pidgym.sim.sincos.sincos` for the trigonometry) and 
 :mod:`pidgym.systems.exo.pid`), so :func:`_rhs_block`, its loop over the block's rows,
 compiles into packed SIMD code. :func:`_human_block` evaluates the human motion the lane reads.
 :func:`rhs_kernel` is the derivative of a whole batch at one time (the linearisation path,
-:func:`pidgym.systems.exo.simulate.closed_loop_rhs`); the time loop is in :mod:`pidgym.systems.exo.block`.
+:func:`pidgym.systems.exo.simulate.closed_loop_rhs`); the time loop is in
+:mod:`pidgym.systems.exo.block`.
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
 """The exoskeleton problem's tuning goals and model sets (docs/goals.md).
 
 Episode goals are figures of simulated episodes, computed from one batched
-:func:`pidgym.systems.exo.simulate_contexts.simulate_contexts` call over every (candidate, model, test)
-row. With the tracking error ``e = q_M − q_H`` (rad, converted to deg), the sample time
-``dt`` (s) of the RK4 integration and ``t_k`` the recorded samples (every ``record_dt``,
-1 ms in the ``default`` preset):
+:func:`pidgym.systems.exo.simulate_contexts.simulate_contexts` call over every
+(candidate, model, test) row. With the tracking error ``e = q_M − q_H`` (rad, converted to
+deg), the sample time ``dt`` (s) of the RK4 integration and ``t_k`` the recorded samples
+(every ``record_dt``, 1 ms in the ``default`` preset):
 
 * from **every integration sample** (the simulation's accumulators): ``cost`` = eq. (33)
   (rad²), ``rms`` = mean over joints of RMS(e) (deg), ``max_error`` = max over joints and
@@ -191,8 +191,9 @@ metrics, so a simulation for them records no series (memory flat in the batch si
 
 
 def series_for(names: Sequence[str]) -> str | None:
-    """``series`` argument of :func:`~pidgym.systems.exo.simulate_contexts.simulate_contexts` for ``names``:
-    ``"all"`` when a goal needs time series, else ``None`` (the default recording)."""
+    """``series`` argument of :func:`~pidgym.systems.exo.simulate_contexts.simulate_contexts`
+    for ``names``: ``"all"`` when a goal needs time series, else ``None`` (the default
+    recording)."""
     return "all" if SERIES_GOALS.intersection(names) else None
 
 

@@ -1,8 +1,8 @@
 """Segment-wise stepping of the exoskeleton closed loop (gain scheduling, load changes).
 
 :class:`ExoSegments` runs :func:`pidgym.systems.exo.block.advance_kernel` (the one per-sample
-body of the simulation, also behind :func:`pidgym.systems.exo.simulate.simulate_exo`) over the samples
-``k0 <= k < k1`` of one segment at a time, with the rows' full state ``x (B, 14)`` (robot,
+body of the simulation, also behind :func:`pidgym.systems.exo.simulate.simulate_exo`) over the
+samples ``k0 <= k < k1`` of one segment at a time, with the rows' full state ``x (B, 14)`` (robot,
 PID integrator, armature current, derivative filter, digital controller's held command and
 previous error) read and written in place, and the accumulators/recordings of the whole
 episode indexed by the global sample. At the start of a segment the closed-loop derivative
@@ -27,6 +27,7 @@ from pidgym.errors import ConfigError, ShapeError
 from pidgym.systems.exo.block import advance_kernel
 from pidgym.systems.exo.block_layout import N_ACC, REC_COLS, block_size
 from pidgym.systems.exo.human_pack import HumanMotion, pack_motions
+from pidgym.systems.exo.linear_law import empty_law
 from pidgym.systems.exo.pid import ExoPIDConfig, check_gains
 from pidgym.systems.exo.robot import ExoParams
 from pidgym.systems.exo.simulate import ExoSimResult, _threads, initial_state
@@ -86,6 +87,7 @@ class ExoSegments:
         self.cv = np.ascontiguousarray(np.stack([c.as_array() for c in controllers]))
         self.pack = pack_motions(motions).arrays()
         self.x = initial_state(params, controllers, motions)
+        self.law = empty_law(B)  # the scheduling episodes run the exoskeleton's PID
         n_rec = n_steps // rec_every + 1
         self.rec = np.full((B, n_rec, REC_COLS), np.nan)
         self.acc = np.zeros((B, N_ACC))
@@ -119,16 +121,17 @@ class ExoSegments:
             pv = np.ascontiguousarray(np.stack([p.as_array() for p in params]))
         k0, k1 = int(self.boundaries[self.segment]), int(self.boundaries[self.segment + 1])
         advance_kernel(
-            k0, k1, self.x, np.ascontiguousarray(g, dtype=float), pv, self.cv, *self.pack,
+            k0, k1, self.x, np.ascontiguousarray(g, dtype=float), pv, self.cv, *self.law,
+            *self.pack,
             self.dt, self.n_steps, self.rec_every, *self.limits, self.rec, self.acc, self.stop,
             block_size(self.n_rows, _threads()),
         )  # fmt: skip
         self.segment += 1
 
     def result(self) -> ExoSimResult:
-        """The samples simulated so far as an :class:`~pidgym.systems.exo.simulate.ExoSimResult` (the one
-        :func:`~pidgym.systems.exo.simulate.simulate_exo` returns once :attr:`done`; ``t_end`` is the
-        episode's, so a divergence is penalised as in the whole episode)."""
+        """The samples simulated so far as an :class:`~pidgym.systems.exo.simulate.ExoSimResult`
+        (the one :func:`~pidgym.systems.exo.simulate.simulate_exo` returns once :attr:`done`;
+        ``t_end`` is the episode's, so a divergence is penalised as in the whole episode)."""
         stop = self.stop
         diverged = stop >= 0
         n_samples = np.where(diverged, stop + 1, self.sample).astype(float)

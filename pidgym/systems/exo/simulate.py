@@ -48,6 +48,7 @@ from pidgym.systems.exo.block_layout import (
 )
 from pidgym.systems.exo.block_rhs import rhs_kernel
 from pidgym.systems.exo.human_pack import HumanMotion, pack_motions
+from pidgym.systems.exo.linear_law import ExoLaw, empty_law
 from pidgym.systems.exo.pid import ExoPIDConfig, check_gains
 from pidgym.systems.exo.robot import ExoParams, gravity, interaction_torque
 
@@ -113,9 +114,14 @@ def run_kernel(
     err_lim: float,
     vel_lim: float,
     rec_cols: int,
+    law: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The whole episode of every row; returns ``rec (B, n_rec, rec_cols)``, ``acc (B, 8)``,
     ``stop (B,)``.
+
+    ``law``: the packed discrete law ``(law, out, xc0)`` of
+    :mod:`pidgym.systems.exo.linear_law` (``xc0`` is copied, not written), or ``None``: the
+    exoskeleton's PID.
 
     ``rec`` columns ``q_M1, q_M2[, q_H1, q_H2, i1, i2]`` every ``rec_every`` samples (NaN after
     a divergence; ``rec_cols`` = 6, 2 or 0); ``acc`` as in the module docstring; ``stop[b]``
@@ -127,9 +133,12 @@ def run_kernel(
     acc = np.zeros((nb, N_ACC))
     stop = np.full(nb, -1, dtype=np.int64)
     xs = np.array(x0, dtype=float, order="C")
+    lw, lout, xc0 = empty_law(nb) if law is None else law
+    xc = np.array(xc0, dtype=float, order="C")
     advance_kernel(
-        0, n_steps + 1, xs, gains, pv, cv, *pack, float(dt), int(n_steps), int(rec_every),
-        float(err_lim), float(vel_lim), rec, acc, stop, block_size(nb, _threads()),
+        0, n_steps + 1, xs, gains, pv, cv, lw, lout, xc, *pack, float(dt), int(n_steps),
+        int(rec_every), float(err_lim), float(vel_lim), rec, acc, stop,
+        block_size(nb, _threads()),
     )  # fmt: skip
     return rec, acc, stop
 
@@ -282,14 +291,15 @@ def simulate_exo(
     err_lim: float = np.pi,
     vel_lim: float = 1000.0,
     series: str = "all",
+    law: ExoLaw | None = None,
 ) -> ExoSimResult:
     """Simulate ``B`` closed-loop episodes in one compiled, parallel call.
 
     Parameters
     ----------
-    gains : array_like, (B, 6) or (B, 3)
+    gains : array_like, (B, 6) or (B, 3), or None
         ``kp1, ki1, kd1, kp2, ki2, kd2`` (A/(N·m), A/(N·m·s), A·s/(N·m)); a ``(B, 3)`` triple is
-        shared by both joints.
+        shared by both joints. ``None`` with a ``law``.
     params, controller, motion
         One object for every row, or a sequence of ``B``.
     t_end, dt : float
@@ -302,9 +312,16 @@ def simulate_exo(
         Time series recorded in the run (:data:`SERIES`); the others are re-simulated on
         first access. ``"none"`` keeps memory flat in ``B`` (no ``(B, n_rec, ·)`` array) when
         only the accumulated metrics are needed.
+    law : ExoLaw, optional
+        A discrete controller per row and joint (:mod:`pidgym.systems.exo.linear_law`) instead
+        of the PID: every ``controller`` must then be digital with ``control_period`` equal to
+        the law's period; it acts on the same sign, bounds and anti-windup setting, and the
+        gravity current ``G(q0)/K_t`` of ``integrator_init="gravity"`` is its bias current.
     """
     if series not in SERIES:
         raise ConfigError(f"series must be one of {SERIES}, got {series!r}")
+    if law is not None and gains is None:
+        gains = np.zeros((law.n, 6))
     g = check_gains(gains)
     n = g.shape[0]
     plist = _broadcast(params, n, ExoParams, "params")
@@ -334,10 +351,20 @@ def simulate_exo(
     cv = np.ascontiguousarray(np.stack([c.as_array() for c in clist]))
     pack = pack_motions(mlist).arrays()
     x0 = initial_state(plist, clist, mlist)
+    packed = None
+    if law is not None:
+        if law.n != n:
+            raise ShapeError(f"the law has {law.n} rows for {n} gain rows")
+        bad = [c.control_period for c in clist if abs(c.control_period - law.ts) > 1e-12]
+        if bad:
+            raise ConfigError(
+                f"a discrete law at ts = {law.ts} s needs control_period = {law.ts} s, got {bad[0]}"
+            )
+        packed = law.packed(x0[:, 4:6], x0[:, 12:14])
     g = np.ascontiguousarray(g, dtype=float)
     args = (x0, g, pv, cv, pack, float(dt), n_steps, rec_every, float(err_lim), float(vel_lim))
     cols = {"all": REC_COLS, "q_m": 2, "none": 0}[series]
-    rec, acc, stop = run_kernel(*args, cols)
+    rec, acc, stop = run_kernel(*args, cols, packed)
     diverged = stop >= 0
     n_samples = np.where(diverged, stop + 1, n_steps + 1).astype(float)
     t_rec = np.arange(n_steps // rec_every + 1) * rec_every * dt
@@ -355,5 +382,5 @@ def simulate_exo(
         t_diverged=np.where(diverged, stop * dt, np.nan),
         t_end=float(t_end),
         dt=float(dt),
-        series_fn=None if cols == REC_COLS else (lambda: run_kernel(*args, REC_COLS)[0]),
+        series_fn=None if cols == REC_COLS else (lambda: run_kernel(*args, REC_COLS, packed)[0]),
     )

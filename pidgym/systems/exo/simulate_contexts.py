@@ -8,6 +8,8 @@ import numpy as np
 
 from pidgym.errors import ConfigError
 from pidgym.systems.exo.human_pack import HumanMotion
+from pidgym.systems.exo.linear_law import ExoLaw
+from pidgym.systems.exo.pid import ExoPIDConfig
 from pidgym.systems.exo.robot import ExoParams, with_payload
 from pidgym.systems.exo.scenarios import ExoContext, ExoPreset
 from pidgym.systems.exo.simulate import ExoSimResult, simulate_exo
@@ -21,22 +23,28 @@ def params_for(preset: ExoPreset, context: ExoContext) -> ExoParams:
 
 def simulate_contexts(
     preset: ExoPreset,
-    gains: np.ndarray,
+    gains: np.ndarray | None,
     contexts: Sequence[ExoContext],
     *,
     series: str | None = None,
+    controller: ExoPIDConfig | None = None,
+    law: ExoLaw | None = None,
 ) -> ExoSimResult:
     """Simulate checked gains ``(n, 6)`` on ``contexts`` (one per row) in one batched call.
 
-    ``series`` (see :func:`pidgym.systems.exo.simulate.simulate_exo`): default ``"q_m"`` when a context is
-    a step test (its overshoot, rise and settling times need the robot angles), else
+    ``controller`` (default the preset's) and ``law`` (a discrete law per row instead of the
+    PID, ``gains`` then ``None``) as for :func:`pidgym.systems.exo.simulate.simulate_exo`.
+
+    ``series`` (see :func:`pidgym.systems.exo.simulate.simulate_exo`): default ``"q_m"`` when a
+    context is a step test (its overshoot, rise and settling times need the robot angles), else
     ``"none"``: only the accumulated metrics, memory flat in ``n``. A time series that was not
     recorded (e.g. ``q_h``, ``current`` for figures) is re-simulated on first access.
     """
     if series is None:
         series = "q_m" if any(c.test == "step" for c in contexts) else "none"
-    if len(contexts) != gains.shape[0]:
-        raise ConfigError(f"got {len(contexts)} contexts for {gains.shape[0]} gain rows")
+    n = law.n if gains is None and law is not None else gains.shape[0]
+    if len(contexts) != n:
+        raise ConfigError(f"got {len(contexts)} contexts for {n} gain rows")
     cache: dict[int, tuple[ExoParams, HumanMotion]] = {}
     params, motions = [], []
     for c in contexts:
@@ -48,7 +56,7 @@ def simulate_contexts(
     return simulate_exo(
         gains,
         params,
-        preset.controller,
+        preset.controller if controller is None else controller,
         motions,
         t_end=preset.t_end,
         dt=preset.dt,
@@ -56,4 +64,5 @@ def simulate_contexts(
         err_lim=preset.err_lim,
         vel_lim=preset.vel_lim,
         series=series,
+        law=law,
     )
