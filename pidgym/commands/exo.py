@@ -32,7 +32,21 @@ def add_evaluate_arguments(p: argparse.ArgumentParser) -> None:
         "--gains",
         required=True,
         help="kp1=…,ki1=…,kd1=…,kp2=…,ki2=…,kd2=… (joint 1 = shoulder), or kp=…,ki=…,kd=… "
-        "for both joints (A/(N·m), A/(N·m·s), A·s/(N·m))",
+        "for both joints (A/(N·m), A/(N·m·s), A·s/(N·m)); with --controller the structure's "
+        "parameters per joint, e.g. kp1=…,ki1=…,lam1=…,kd1=…,mu1=…,kp2=…,… for fopid",
+    )
+    p.add_argument(
+        "--controller",
+        default="pid",
+        help="controller structure per joint: pid (the exoskeleton's own, default), fopid, "
+        "pid2dof, adrc or a registered plug-in",
+    )
+    p.add_argument(
+        "--control-period",
+        type=float,
+        default=None,
+        metavar="S",
+        help="sampling period of a structure's discrete law, s (default: the RK4 step)",
     )
     p.add_argument("--test", choices=TESTS, default="step", help="human test motion (default step)")
     p.add_argument(
@@ -77,17 +91,37 @@ def gains_from_text(text: str) -> np.ndarray:
     )
 
 
+def structure_gains_from_text(text: str, names: tuple[str, ...]) -> np.ndarray:
+    """``(dim,)`` parameters of a structure from ``name=value`` pairs naming each of ``names``."""
+    kv = parse_kv(text, what="gain")
+    if set(kv) != set(names):
+        missing = [n for n in names if n not in kv]
+        extra = sorted(set(kv) - set(names))
+        raise ConfigError(f"gains: give exactly {list(names)} (missing {missing}, unknown {extra})")
+    return np.array([kv[n] for n in names])
+
+
 def run_evaluate(args: argparse.Namespace) -> int:
     """Simulate one gain set and print (and optionally write) its metrics."""
     if args.json is not None:
         check_out_file(args.json, "--json")
-    gains = gains_from_text(args.gains)
-    problem = make_problem("exo", preset=args.preset, test=args.test)
+    controller = getattr(args, "controller", "pid")
+    opts: dict[str, Any] = {"preset": args.preset, "test": args.test}
+    if controller != "pid" or getattr(args, "control_period", None) is not None:
+        opts.update(controller=controller, control_period=args.control_period)
+    problem = make_problem("exo", **opts)
+    if problem.structure is None:
+        gains = gains_from_text(args.gains)
+    else:
+        gains = structure_gains_from_text(args.gains, problem.space.names)
     rec = problem.record_at(gains, args.seed)
     rows = []
     for key in METRIC_KEYS:
         rows.append([key, *rec["metrics"][key]])
-    print(f"exoskeleton, preset {args.preset!r}, {args.test} test; gains {rec['gains']}")
+    print(
+        f"exoskeleton, preset {args.preset!r}, {args.test} test, controller {controller!r}; "
+        f"gains {rec['gains']}"
+    )
     print(f"cost (eq. 33) = {fmt(rec['cost'])} rad²   diverged = {rec['diverged']}")
     print(table(["metric", "shoulder", "elbow"], rows))
     for key in METRIC_KEYS:

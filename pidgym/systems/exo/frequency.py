@@ -108,20 +108,39 @@ def plant_response(lin: ExoLinearModel, models: np.ndarray, w: np.ndarray) -> tu
 
 
 class _Evaluator:
-    """``L_i`` for flat rows (candidate, model, joint) at per-row frequencies."""
+    """``L_i`` for flat rows (candidate, model, joint) at per-row frequencies; ``parts(cand,
+    w)`` gives the controller's ``(c_T, c_D)`` ``(r, 2)`` of candidates ``cand (r,)`` at
+    ``w (r,)``."""
 
-    def __init__(self, gains, lin, config):
-        self.gains, self.lin, self.config = gains, lin, config
-        self.sign = 1.0 if config.sign == "assistive" else -1.0
+    def __init__(self, parts, lin, sign):
+        self.parts, self.lin, self.sign = parts, lin, sign
 
     def __call__(self, cand, model, joint, w):
         gt, gd = plant_response(self.lin, model, w)
-        ct, cd = controller_parts(self.gains[cand], self.config, w[:, None])
-        ct, cd = ct[:, 0], cd[:, 0]
+        ct, cd = self.parts(cand, w)
         F = -self.sign * (ct[:, :, None] * gt + cd[:, :, None] * gd)
         r = np.arange(w.size)
         i, j = joint, 1 - joint
         return F[r, i, i] - F[r, i, j] * F[r, j, i] / (1.0 + F[r, j, j])
+
+
+def _pid_parts(gains: np.ndarray, config: ExoPIDConfig):
+    def parts(cand, w):
+        ct, cd = controller_parts(gains[cand], config, w[:, None])
+        return ct[:, 0], cd[:, 0]
+
+    return parts
+
+
+def _structure_parts(X: np.ndarray, structure: Any):
+    def parts(cand, w):
+        ct = np.empty((cand.size, 2), dtype=complex)
+        for c in np.unique(cand):
+            rows = np.nonzero(cand == c)[0]
+            ct[rows] = structure.frequency_response(X[c : c + 1], w[rows])[0]
+        return ct, np.zeros_like(ct)
+
+    return parts
 
 
 def _bisect(fun, a, b, n_iter=32):
@@ -200,22 +219,34 @@ def exo_loop_figures(
     lin: ExoLinearModel,
     config: ExoPIDConfig,
     omega: np.ndarray | None = None,
+    structure: Any = None,
 ) -> ExoLoopFigures:
     """Loop-at-a-time figures of ``n`` candidates on ``k`` linear models (module docstring).
 
     Parameters
     ----------
-    gains : array_like, shape (n, 6)
-        ``kp1, ki1, kd1, kp2, ki2, kd2`` (units of :mod:`pidgym.systems.exo.pid`).
+    gains : array_like, shape (n, 6) or (n, dim)
+        ``kp1, ki1, kd1, kp2, ki2, kd2`` (units of :mod:`pidgym.systems.exo.pid`), or the
+        parameter rows of ``structure``.
     lin : ExoLinearModel
         ``k`` models (:func:`pidgym.systems.exo.linear_model.linearize_exo`).
     config : ExoPIDConfig
-        Continuous controller (``control_period = 0``).
+        Continuous controller (``control_period = 0``); with a structure its sign.
     omega : ndarray, shape (m,), optional
         Frequency grid, rad/s (default :data:`DEFAULT_OMEGA`).
+    structure : ExoStructure, optional
+        A controller structure per joint (:mod:`pidgym.systems.exo.structure`) instead of the
+        PID: the loops use its own continuous ``C_j(jω)`` on the torque error (``c_D = 0``)
+        and stability is that of the sampled loop it runs (:func:`sampled_closed_loop_matrix`).
     """
-    _check_config(config)
-    g = check_gains(gains)
+    if structure is None:
+        _check_config(config)
+        g = check_gains(gains)
+        parts = _pid_parts(g, config)
+    else:
+        g = np.atleast_2d(np.asarray(gains, dtype=float))
+        structure.joint_params(g)
+        parts = _structure_parts(g, structure)
     n, k = g.shape[0], len(lin)
     w = DEFAULT_OMEGA if omega is None else np.asarray(omega, dtype=float)
     m = w.size
@@ -224,7 +255,11 @@ def exo_loop_figures(
     rm = np.repeat(np.arange(k), m)
     gt, gd = plant_response(lin, rm, np.tile(w, k))
     gt, gd = gt.reshape(k, m, 2, 2), gd.reshape(k, m, 2, 2)
-    ct, cd = controller_parts(g, config, w)
+    if structure is None:
+        ct, cd = controller_parts(g, config, w)
+    else:
+        ct = structure.frequency_response(g, w)
+        cd = np.zeros_like(ct)
     F = -sg * (ct[:, None, :, :, None] * gt[None] + cd[:, None, :, :, None] * gd[None])
     L = np.empty((n, k, 2, m), dtype=complex)
     with np.errstate(all="ignore"):
@@ -236,7 +271,7 @@ def exo_loop_figures(
     cand = np.repeat(np.arange(n), 2 * k)
     model = np.tile(np.repeat(np.arange(k), 2), n)
     joint = np.tile(np.arange(2), n * k)
-    ev = _Evaluator(g, lin, config)
+    ev = _Evaluator(parts, lin, sg)
     logw = np.log(w)
 
     def at(rows):
@@ -300,8 +335,12 @@ def exo_loop_figures(
             t = int(np.argmin(np.abs(p)))
             pm[r], wc[r] = p[t], ww[t]
             delay[r] = 0.0 if np.any(p <= 0) else float(np.min(np.radians(p) / ww))
-    eig = np.linalg.eigvals(closed_loop_matrix(g, lin, config))
-    mr = eig.real.max(axis=-1)
+    if structure is None:
+        mr = np.linalg.eigvals(closed_loop_matrix(g, lin, config)).real.max(axis=-1)
+    else:  # the sampled loop's largest |z| as the equivalent continuous real part
+        z = np.abs(np.linalg.eigvals(sampled_closed_loop_matrix(g, lin, structure)))
+        with np.errstate(divide="ignore"):
+            mr = np.log(z.max(axis=-1)) / structure.ts
 
     def shape(v):
         return np.asarray(v).reshape(n, k, 2)
@@ -318,6 +357,48 @@ def exo_loop_figures(
         mt=shape(out["mt"]),
         disk=shape(out["disk"]),
     )
+
+
+def sampled_closed_loop_matrix(X: Any, lin: ExoLinearModel, structure: Any) -> np.ndarray:
+    """Closed-loop transition matrix ``(n, k, N, N)`` of the sampled loop a structure runs.
+
+    The plant is discretised exactly for the held command (ZOH at ``ts``:
+    ``x⁺ = Φ x + Γ i``), each joint's law (:mod:`pidgym.systems.exo.linear_law`) reads
+    ``e_j = σ T_j`` at the sample and sets the held command at once; states: the plant's, then
+    the shoulder's and the elbow's controller states. Stable iff every ``|eig| < 1``.
+    """
+    from scipy.linalg import expm
+
+    law = structure.discretize(X)
+    ts = structure.ts
+    sg = 1.0 if structure.config.sign == "assistive" else -1.0
+    k, nx = len(lin), lin.nx
+    big = np.zeros((k, nx + 2, nx + 2))
+    big[:, :nx, :nx] = lin.A * ts
+    big[:, :nx, nx:] = lin.B * ts
+    e = expm(big)
+    phi, gam = e[:, :nx, :nx], e[:, :nx, nx:]
+    d1, d2 = law.joints
+    n, nc = d1.n, d1.nx
+    N = nx + 2 * nc
+    M = np.zeros((n, k, N, N))
+    M[:, :, :nx, :nx] = phi
+    ie, iy = 0, 3  # INPUTS: e, r, r_dot, y; v = [e, 0, 0, -e]
+    for j, d in enumerate((d1, d2)):
+        sl = slice(nx + j * nc, nx + (j + 1) * nc)
+        ct = sg * lin.C[:, j, :]  # (k, nx): e_j = ct @ x_p
+        de = d.dd[:, ie] - d.dd[:, iy]  # (n,)
+        be = d.bd[:, :, ie] - d.bd[:, :, iy]  # (n, nc)
+        # u_j = Cd x_c + de e_j
+        u_xp = de[:, None, None] * ct[None]  # (n, k, nx)
+        u_xc = d.cd  # (n, nc)
+        gj = gam[None, :, :, j]  # (1, k, nx)
+        M[:, :, :nx, :nx] += gj[..., None] * u_xp[:, :, None, :]
+        M[:, :, :nx, sl] += gj[..., None] * u_xc[:, None, None, :]
+        bu = d.bu[:, None, :, None]  # (n, 1, nc, 1)
+        M[:, :, sl, :nx] = be[:, None, :, None] * ct[None, :, None, :] + bu * u_xp[:, :, None, :]
+        M[:, :, sl, sl] = d.ad[:, None] + bu * u_xc[:, None, None, :]
+    return M
 
 
 def to_control(gains: Any, lin: ExoLinearModel, config: ExoPIDConfig, model: int = 0) -> tuple:
@@ -343,5 +424,6 @@ __all__ = [
     "controller_parts",
     "exo_loop_figures",
     "plant_response",
+    "sampled_closed_loop_matrix",
     "to_control",
 ]

@@ -20,23 +20,33 @@ _WORST_IS_MAX = ("ms", "mt")
 
 
 def frequency_goal_values(
-    gains: np.ndarray, params: Sequence[Any], q0: np.ndarray, config: Any, names: Sequence[str]
+    gains: np.ndarray,
+    params: Sequence[Any],
+    q0: np.ndarray,
+    config: Any,
+    names: Sequence[str],
+    structure: Any = None,
 ) -> dict[str, np.ndarray]:
     """Frequency goals ``name -> (n, k)`` of candidates ``gains (n, 6)`` on ``k`` models.
 
     Parameters
     ----------
-    gains : ndarray, shape (n, 6)
+    gains : ndarray, shape (n, 6) or (n, dim)
+        PID gains, or the parameter rows of ``structure``.
     params : sequence of k ExoParams
         The models' plants (payload and ``kf`` applied).
     q0 : ndarray, shape (k, 2)
         Their postures at rest, rad.
     config : ExoPIDConfig
-        The controller structure (continuous).
+        The PID's configuration (continuous), or the structure's (its sign).
     names : sequence of str
         Goals of :data:`FREQUENCY_GOALS`.
+    structure : ExoStructure, optional
+        A controller structure per joint (its own ``C(jω)``, :func:`~pidgym.systems.exo.
+        frequency.exo_loop_figures`).
     """
-    figs = exo_loop_figures(gains, linearize_exo(list(params), q0), config)
+    lin = linearize_exo(list(params), q0)
+    figs = exo_loop_figures(gains, lin, config, structure=structure)
     lower = -figs.gm_lower_db  # positive: the gain reduction before instability (+inf: none)
     per_joint = {
         "pm": figs.pm,

@@ -7,7 +7,10 @@ preset), ``exo-fitness-both`` (mean of the step and sinusoid tests) and ``exo-fi
 ``mixed`` = one test drawn per env episode), ``shared_gains`` (one (kp, ki, kd) triple for both
 joints), ``randomize`` (env episodes drawn from :class:`ExoRandomization`),
 ``heldout_randomize`` (held-out scores on randomised scenarios, default; otherwise the nominal
-tests, deterministic: the model has no noise), and the goal options of every problem
+tests, deterministic: the model has no noise), ``controller`` (``pid``, the exoskeleton's
+own PID, default; or any registered structure — ``fopid``, ``pid2dof``, ``adrc``, a plug-in —
+per joint, :mod:`pidgym.systems.exo.structure`) with ``controller_options`` and
+``control_period``, and the goal options of every problem
 (``goals``, ``objectives``, ``model_set``, ``aggregate``, ``cvar_level``; the goals and model
 sets of :mod:`pidgym.systems.exo.goals`, docs/goals.md).
 """
@@ -56,6 +59,7 @@ from pidgym.systems.exo.scenarios import (
     paper_zn_gains,
 )
 from pidgym.systems.exo.simulate_contexts import params_for, simulate_contexts
+from pidgym.systems.exo.structure import exo_structure
 
 EXO_OPTIONS = OptionSet(
     [
@@ -93,6 +97,26 @@ EXO_OPTIONS = OptionSet(
             none_ok=True,
             accept=(ExoRandomization,),
         ),
+        Option(
+            "controller",
+            str,
+            "pid",
+            "controller structure per joint (pid, pid2dof, fopid, adrc, a plug-in)",
+        ),
+        Option(
+            "controller_options",
+            dict,
+            None,
+            "further options of the structure (e.g. order for fopid)",
+            none_ok=True,
+        ),
+        Option(
+            "control_period",
+            float,
+            None,
+            "sampling period of a structure's law, s (default: the preset's, else dt)",
+            none_ok=True,
+        ),
         *GOAL_OPTIONS,
     ]
 )
@@ -122,7 +146,26 @@ class ExoProblem(Problem):
         self.test = o["test"]
         self.randomization = o["randomization"] or ExoRandomization()
         o["randomization"] = None if o["randomization"] is None else vars(self.randomization)
-        if o["shared_gains"]:
+        self.structure = exo_structure(
+            o["controller"],
+            params=self.preset.params,
+            q0=self.preset.q0,
+            config=self.preset.controller,
+            dt=self.preset.dt,
+            options=o["controller_options"],
+            control_period=o["control_period"],
+            shared=bool(o["shared_gains"]),
+        )
+        self.controller = self.preset.controller
+        if self.structure is not None:
+            self.controller = self.structure.config
+            self.space = self.structure.search_space()
+        elif o["control_period"] is not None:
+            raise ConfigError(
+                "control_period applies to a controller structure; the exoskeleton's PID takes "
+                "the preset's"
+            )
+        elif o["shared_gains"]:
             self.space = SearchSpace(GAIN_LOWER, GAIN_UPPER, names=("kp", "ki", "kd"), log=True)
         else:
             self.space = SearchSpace(
@@ -239,8 +282,14 @@ class ExoProblem(Problem):
     # ---------------------------------------------------------------- evaluation
     def simulate(self, gains: Any, contexts: Sequence[ExoContext], series: str | None = None):
         """The raw simulation result of ``gains`` on ``contexts`` (``series``: which time
-        series to record, see :func:`~pidgym.systems.exo.simulate_contexts.simulate_contexts`)."""
-        return simulate_contexts(self.preset, check_gains(gains), contexts, series=series)
+        series to record, see :func:`~pidgym.systems.exo.simulate_contexts.simulate_contexts`);
+        with a controller structure, ``gains`` are its parameter rows (:attr:`space`)."""
+        if self.structure is None:
+            return simulate_contexts(self.preset, check_gains(gains), contexts, series=series)
+        law = self.structure.discretize(self.check_gains(gains))
+        return simulate_contexts(
+            self.preset, None, contexts, series=series, controller=self.controller, law=law
+        )
 
     def evaluate(
         self,
@@ -271,9 +320,10 @@ class ExoProblem(Problem):
         self, X: np.ndarray, names: Sequence[str], noise_seed: int = 0
     ) -> dict[str, np.ndarray]:
         """Goals ``name -> (n, k)`` over the ``k`` models (docs/goals.md): population × models
-        × tests in one batched :func:`~pidgym.systems.exo.simulate_contexts.simulate_contexts` call, the
-        frequency goals in one :func:`~pidgym.systems.exo.goals.frequency_goal_values` call
-        on every model's linearisation at its posture (``noise_seed`` is unused: the model
+        × tests in one batched
+        :func:`~pidgym.systems.exo.simulate_contexts.simulate_contexts` call, the frequency
+        goals in one :func:`~pidgym.systems.exo.goals.frequency_goal_values` call on every
+        model's linearisation at its posture (``noise_seed`` is unused: the model
         has no noise)."""
         X = self.check_gains(X)
         n = X.shape[0]
@@ -284,7 +334,7 @@ class ExoProblem(Problem):
         if freq:
             plants = [params_for(self.preset, ctx) for ctx in ctxs]
             q0 = np.array([ctx.q0 for ctx in ctxs], dtype=float)
-            cols.update(frequency_goal_values(X, plants, q0, self.preset.controller, freq))
+            cols.update(frequency_goal_values(X, plants, q0, self.controller, freq, self.structure))
         if not names:
             return combine_tests(cols, c)
         rows = np.tile(X, (len(ctxs), 1))
@@ -305,8 +355,12 @@ class ExoProblem(Problem):
             if key in batch.reasons[i]:
                 metrics[f"{key}_reason"] = batch.reasons[i][key]
         t_div = float(batch.metrics["t_diverged_s"][i])
+        structure = {}
+        if self.structure is not None:
+            structure = {"controller": self.structure.name, "control_period_s": self.structure.ts}
         return {
             "gains": self.gains_dict(np.atleast_2d(X)[i]),
+            **structure,
             "preset": self.preset.name,
             "test": batch.extra["contexts"][i].test,
             "seed": int(seed),
@@ -341,7 +395,9 @@ class ExoProblem(Problem):
 
     # ---------------------------------------------------------------- reports
     def reference_gains(self) -> dict[str, np.ndarray]:
-        """The paper's Ziegler-Nichols gains (docs/exoskeleton.md)."""
+        """The paper's Ziegler-Nichols gains (docs/exoskeleton.md); none for a structure."""
+        if self.structure is not None:
+            return {}
         return {"paper Z-N": paper_zn_gains(shared=bool(self.options["shared_gains"]))}
 
     def figures(

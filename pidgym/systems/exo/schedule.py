@@ -108,6 +108,11 @@ class ExoSegmenter(Segmenter):
     OPTIONS = EXO_SCHEDULE_OPTIONS
 
     def __init__(self, problem, **options: Any) -> None:
+        if getattr(problem, "structure", None) is not None:
+            raise ConfigError(
+                f"ExoSchedule-v0 runs the exoskeleton's PID; controller={problem.structure.name!r} "
+                "works in ExoPID-v0 and pidgym evaluate exo (use controller='pid' here)"
+            )
         super().__init__(problem, **options)
         pre = problem.preset
         self.n_samples = int(round(pre.t_end / pre.dt)) + 1
