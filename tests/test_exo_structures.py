@@ -12,7 +12,13 @@ import pytest
 
 import pidgym  # noqa: F401  (registers the environments)
 from pidgym.cli import main
-from pidgym.controllers.structure_base import INPUTS
+from pidgym.controllers.structure_base import (
+    INPUTS,
+    ControllerStructure,
+    DiscreteController,
+    Parameter,
+)
+from pidgym.controllers.structures import available_structures, register_structure
 from pidgym.errors import ConfigError, GainError, UnknownNameError
 from pidgym.problems import make_problem
 from pidgym.systems.exo.block_layout import AUX_T, N_ODE
@@ -25,7 +31,7 @@ from pidgym.systems.exo.human_pack import pack_motions
 from pidgym.systems.exo.linear_model import linearize_exo
 from pidgym.systems.exo.motor import current_bounds_kernel
 from pidgym.systems.exo.pid import ExoPIDConfig
-from pidgym.systems.exo.scenarios import DEFAULT, GAIN_LOWER, GAIN_UPPER
+from pidgym.systems.exo.scenarios import DEFAULT, GAIN_LOWER, GAIN_UPPER, PAPER
 from pidgym.systems.exo.simulate import closed_loop_rhs, initial_state, simulate_exo
 
 FOPID_NAMES = tuple(f"{n}{j}" for j in (1, 2) for n in ("kp", "ki", "lam", "kd", "mu"))
@@ -312,3 +318,42 @@ def test_bad_input_is_one_line(capsys):
 def test_schedule_env_stays_pid():
     with pytest.raises(ConfigError, match="ExoSchedule-v0 runs the exoskeleton's PID"):
         gym.make("ExoSchedule-v0", controller="fopid")
+
+
+class _StaticGain(ControllerStructure):
+    """A plug-in: the static law i = kp e (no state)."""
+
+    name = "exo_test_static"
+
+    @property
+    def parameters(self):
+        return (Parameter("kp", "A/(N m)", 0.01, 100.0, True),)
+
+    def frequency_response(self, P, omega):
+        P = self.check(P)
+        return np.broadcast_to(P[:, :1], (P.shape[0], np.size(omega))).astype(complex)
+
+    def discretize(self, P, ts):
+        P = self.check(P)
+        n = P.shape[0]
+        dd = np.zeros((n, 4))
+        dd[:, INPUTS.index("e")] = P[:, 0]
+        z = np.zeros((n, 0))
+        return DiscreteController(np.zeros((n, 0, 0)), np.zeros((n, 0, 4)), z, z, dd, z, ts, "-")
+
+
+def test_plugin_structure_runs_and_matches_the_digital_p_controller():
+    """A registered plug-in (a static gain, no state) runs per joint through the law step; at
+    the digital PID's period it gives the digital PID with Ki = Kd = 0 bit for bit (the same
+    sample, hold and bias: the PID's integrator holds the gravity current)."""
+    if "exo_test_static" not in available_structures():
+        register_structure("exo_test_static", _StaticGain)
+    digital = PAPER.with_changes(controller=ExoPIDConfig(control_period=2e-4))
+    pr = make_problem("exo", preset=digital, controller="exo_test_static", test="sinusoid")
+    assert pr.space.names == ("kp1", "kp2") and pr.structure.ts == 2e-4
+    pid = make_problem("exo", preset=digital, test="sinusoid")
+    ctx = pr.nominal_context()
+    rs = pr.simulate(np.array([[5.0, 4.0]]), [ctx], series="all")
+    rp = pid.simulate(np.array([[5.0, 0.0, 0.0, 4.0, 0.0, 0.0]]), [ctx], series="all")
+    assert not rs.diverged[0]
+    assert np.array_equal(rs.q_m, rp.q_m) and np.array_equal(rs.current, rp.current)

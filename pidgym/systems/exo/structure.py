@@ -175,7 +175,7 @@ class ExoStructure:
         p1, p2 = self.joint_params(X)
         d1 = self.structure.discretize(p1, self.ts)
         d2 = self.structure.discretize(p2, self.ts)
-        nx = max(d1.nx, d2.nx)
+        nx = max(d1.nx, d2.nx, 1)  # a static law (no state) gets one inert state
         return ExoLaw((d1.padded(nx), d2.padded(nx)))
 
     def frequency_response(self, X: Any, omega: Any) -> np.ndarray:
