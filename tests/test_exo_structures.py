@@ -91,9 +91,9 @@ def test_fopid_env_step():
 def test_fopid_integer_orders_match_the_pid():
     """FOPID with λ = μ = 1 is ``(Kp + Ki/s + Kd s)/(Tf s + 1)``; with a small ``Tf`` and the
     law sampled every RK4 step it approaches the exoskeleton's continuous PID with the exact
-    torque derivative. Same gains, the default preset's plant and smooth step: the episode's
-    eq. 33 cost agrees to 2 % and the robot angles to 2 mrad (the remaining difference is the
-    Tf = 0.2 ms filter on every term and the sample-and-hold)."""
+    torque derivative. Same gains, the default preset's plant and smooth step: measured eq. 33
+    +0.10 % and max |Δq_M| = 9 µrad with Tf = 0.2 ms (the filter on every term and the
+    sample-and-hold); asserted to 0.5 % and 50 µrad."""
     preset = DEFAULT.with_changes(
         controller=ExoPIDConfig(derivative="exact", anti_windup="backcalc")
     )
@@ -103,8 +103,8 @@ def test_fopid_integer_orders_match_the_pid():
     rp = pid.simulate(TUNED_PID[None], [ctx], series="all")
     rf = fo.simulate(fopid_row(TUNED_PID), [ctx], series="all")
     assert not rp.diverged[0] and not rf.diverged[0]
-    assert rf.mse[0] == pytest.approx(rp.mse[0], rel=0.02)
-    assert np.max(np.abs(rf.q_m - rp.q_m)) < 2e-3
+    assert rf.mse[0] == pytest.approx(rp.mse[0], rel=5e-3)
+    assert np.max(np.abs(rf.q_m - rp.q_m)) < 5e-5
 
 
 def test_pid2dof_setpoint_weights_are_inert():
@@ -121,15 +121,18 @@ def test_pid2dof_setpoint_weights_are_inert():
 
 @pytest.mark.parametrize("controller", ["adrc", "pid2dof"])
 def test_structure_episodes_are_finite(controller):
-    pr = make_problem("exo", controller=controller, test="sinusoid")
+    """The middle of the box (geometric for log dimensions) and draws from its middle 40 %
+    track the step without diverging; every metric is finite."""
+    pr = make_problem("exo", controller=controller)
+    lo, hi = pr.space.lower, pr.space.upper
+    log = np.array(pr.space.log)
+    mid = np.where(log, np.sqrt(lo * np.where(log, hi, 1.0)), 0.5 * (lo + hi))
     rng = np.random.default_rng(0)
-    X = pr.space.lower + (pr.space.upper - pr.space.lower) * rng.uniform(
-        0.3, 0.7, (4, pr.space.dim)
-    )
-    X = np.vstack([np.sqrt(pr.space.lower * np.maximum(pr.space.upper, 1e-300)), X])
+    X = np.vstack([mid, lo + (hi - lo) * rng.uniform(0.3, 0.7, (4, pr.space.dim))])
     b = pr.evaluate(X, [pr.nominal_context()] * X.shape[0])
-    assert np.all(np.isfinite(b.cost))
-    assert np.all(np.isfinite(b.metrics["peak_current_a"][~b.diverged]))
+    assert not b.diverged.any() and np.all(b.cost < 0.1)
+    for key in ("rmse_rad", "max_error_rad", "peak_current_a"):
+        assert np.all(np.isfinite(b.metrics[key]))
 
 
 def _reference_episode(pr, X, ctx, t_end):

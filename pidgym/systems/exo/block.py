@@ -68,9 +68,9 @@ from pidgym.systems.exo.block_layout import (
 from pidgym.systems.exo.block_rhs import _human_block, _rhs_block
 from pidgym.systems.exo.human_kernel import KIND_SEGMENTS, KIND_STEP, TP_KIND, TP_TABLE
 from pidgym.systems.exo.linear_law import law_sample
-from pidgym.systems.exo.motor import _bounds_row
+from pidgym.systems.exo.motor import _bounds_row, _bounds_s
 from pidgym.systems.exo.pid import CV_AW, CV_SIGN, CV_SIZE, CV_TS, CV_TT, pid_sample_row
-from pidgym.systems.exo.robot import PV_SIZE
+from pidgym.systems.exo.robot import PV_IMAX, PV_KE, PV_LAG, PV_RA, PV_SIZE, PV_UMAX
 
 
 @inline_kernel
@@ -146,6 +146,7 @@ def _advance_block(
     W = np.zeros(NW * BLK)
     _load_block(r0, nb, xs, gains, pv, cv, acc, stop, W)
     nctrl = np.zeros(nb, dtype=np.int64)
+    xn = np.empty(xc.shape[2])  # the law's scratch state
     n_alive = 0
     t_static = -np.inf  # from then on every row's human motion is constant
     for r in range(nb):
@@ -171,7 +172,7 @@ def _advance_block(
             for r in range(nb):
                 if W[OLIVE * BLK + r] > 0.5 and nctrl[r] > 0 and k % nctrl[r] == 0:
                     sampled = True
-                    _digital_sample(r, r0 + r, W, law, lout, xc)
+                    _digital_sample(r, r0 + r, W, law, lout, xc, xn)
             if sampled:
                 _rhs_block(nb, W, OX, OHC, OK1)
         # ---- sample t_k: accumulate, record, check divergence
@@ -238,20 +239,29 @@ def _plant_row(r: int, W: np.ndarray) -> np.ndarray:
 
 @kernel
 def _digital_sample(
-    r: int, b: int, W: np.ndarray, law: np.ndarray, lout: np.ndarray, xc: np.ndarray
+    r: int,
+    b: int,
+    W: np.ndarray,
+    law: np.ndarray,
+    lout: np.ndarray,
+    xc: np.ndarray,
+    xn: np.ndarray,
 ) -> None:
     """One sample of the digital controller for row ``r`` of the block, batch row ``b`` (both
     joints), from the interaction torque of the current derivative rows ``OK1``: with a law
     (``xc`` has states, :mod:`pidgym.systems.exo.linear_law`) its sample updates ``xc[b]``,
     otherwise the digital PID updates the previous error, integrator and derivative states of
-    ``W``; either way the held command of ``W`` is set."""
+    ``W``; either way the held command of ``W`` is set (``xn``: the law's scratch state)."""
     if xc.shape[2] > 0:
         for j in range(2):
-            lo, hi = _bounds_row(W[(OX + 2 + j) * BLK + r], _plant_row(r, W), 0)
+            lo, hi = _bounds_s(
+                W[(OX + 2 + j) * BLK + r], W[(OP + PV_IMAX) * BLK + r], W[(OP + PV_LAG) * BLK + r],
+                W[(OP + PV_RA) * BLK + r], W[(OP + PV_KE) * BLK + r], W[(OP + PV_UMAX) * BLK + r],
+            )  # fmt: skip
             W[(OX + 10 + j) * BLK + r] = law_sample(
                 b, j, W[(OK1 + AUX_T + j) * BLK + r], W[(OC + CV_SIGN) * BLK + r], lo, hi,
                 W[(OC + CV_AW) * BLK + r], W[(OC + CV_TT) * BLK + r], W[(OC + CV_TS) * BLK + r],
-                law, lout, xc,
+                law, lout, xc, xn,
             )  # fmt: skip
         return
     pv_r = _plant_row(r, W)

@@ -175,12 +175,14 @@ def law_sample(
     law: np.ndarray,
     out: np.ndarray,
     xc: np.ndarray,
+    xn: np.ndarray,
 ) -> float:
     """One sample of joint ``j`` of row ``b`` (module docstring): updates ``xc[b, j]`` in
     place and returns the held current command ``i_cmd`` (A).
 
     ``t_meas`` the interaction torque (N·m), ``sg`` the sign, ``lo, hi`` the command bounds
-    (A), ``aw``/``tt`` the anti-windup code and tracking time (s), ``ts`` the period (s).
+    (A), ``aw``/``tt`` the anti-windup code and tracking time (s), ``ts`` the period (s);
+    ``xn`` a scratch array of at least ``nx`` floats (the next state before it is stored).
     """
     nx = xc.shape[2]
     e = sg * t_meas
@@ -200,7 +202,6 @@ def law_sample(
     for m in range(nx):
         if law[b, j, m, nx + LAW_INT] > 0.5 and law[b, j, m, nx + LAW_CD] != 0.0:
             n_int += 1
-    xn = np.empty(nx)
     for m in range(nx):
         acc = law[b, j, m, nx + LAW_BD] * e + law[b, j, m, nx + LAW_BD + 3] * y
         acc += law[b, j, m, nx + LAW_BU] * ucmd
