@@ -67,7 +67,7 @@ from pidgym.systems.exo.block_layout import (
 )
 from pidgym.systems.exo.block_rhs import _human_block, _rhs_block
 from pidgym.systems.exo.human_kernel import KIND_SEGMENTS, KIND_STEP, TP_KIND, TP_TABLE
-from pidgym.systems.exo.linear_law import law_sample
+from pidgym.systems.exo.linear_law import law_sample_row
 from pidgym.systems.exo.motor import _bounds_row, _bounds_s
 from pidgym.systems.exo.pid import CV_AW, CV_SIGN, CV_SIZE, CV_TS, CV_TT, pid_sample_row
 from pidgym.systems.exo.robot import PV_IMAX, PV_KE, PV_LAG, PV_RA, PV_SIZE, PV_UMAX
@@ -138,7 +138,7 @@ def _static_after(tp: np.ndarray, b: int, seg: np.ndarray, seg_n: np.ndarray) ->
 
 @kernel
 def _advance_block(
-    r0, nb, k0, k1, xs, gains, pv, cv, law, lout, xc, tp, seg, seg_n, smp, smp_h, smp_n,
+    r0, nb, k0, k1, xs, gains, pv, cv, coef, bias, xc, tp, seg, seg_n, smp, smp_h, smp_n,
     dt, n_steps, rec_every, err_lim, vel_lim, rec, acc, stop,
 ):  # fmt: skip
     """Advance the rows ``r0 .. r0 + nb - 1`` (``nb <= BLK``) over the samples
@@ -146,7 +146,7 @@ def _advance_block(
     W = np.zeros(NW * BLK)
     _load_block(r0, nb, xs, gains, pv, cv, acc, stop, W)
     nctrl = np.zeros(nb, dtype=np.int64)
-    xn = np.empty(xc.shape[2])  # the law's scratch state
+    scratch = (np.empty((2, 2)), np.empty((1, 2, 4)), np.empty((1, 2)), np.empty((1, 2)))
     n_alive = 0
     t_static = -np.inf  # from then on every row's human motion is constant
     for r in range(nb):
@@ -172,7 +172,7 @@ def _advance_block(
             for r in range(nb):
                 if W[OLIVE * BLK + r] > 0.5 and nctrl[r] > 0 and k % nctrl[r] == 0:
                     sampled = True
-                    _digital_sample(r, r0 + r, W, law, lout, xc, xn)
+                    _digital_sample(r, r0 + r, W, coef, bias, xc, scratch)
             if sampled:
                 _rhs_block(nb, W, OX, OHC, OK1)
         # ---- sample t_k: accumulate, record, check divergence
@@ -242,27 +242,29 @@ def _digital_sample(
     r: int,
     b: int,
     W: np.ndarray,
-    law: np.ndarray,
-    lout: np.ndarray,
+    coef: np.ndarray,
+    bias: np.ndarray,
     xc: np.ndarray,
-    xn: np.ndarray,
+    scratch: tuple,
 ) -> None:
     """One sample of the digital controller for row ``r`` of the block, batch row ``b`` (both
     joints), from the interaction torque of the current derivative rows ``OK1``: with a law
     (``xc`` has states, :mod:`pidgym.systems.exo.linear_law`) its sample updates ``xc[b]``,
     otherwise the digital PID updates the previous error, integrator and derivative states of
-    ``W``; either way the held command of ``W`` is set (``xn``: the law's scratch state)."""
+    ``W``; either way the held command of ``W`` is set (``scratch``: the law's bounds, input,
+    command and freeze arrays)."""
     if xc.shape[2] > 0:
+        bnd, v, uc, fz = scratch
         for j in range(2):
-            lo, hi = _bounds_s(
+            bnd[j, 0], bnd[j, 1] = _bounds_s(
                 W[(OX + 2 + j) * BLK + r], W[(OP + PV_IMAX) * BLK + r], W[(OP + PV_LAG) * BLK + r],
                 W[(OP + PV_RA) * BLK + r], W[(OP + PV_KE) * BLK + r], W[(OP + PV_UMAX) * BLK + r],
             )  # fmt: skip
-            W[(OX + 10 + j) * BLK + r] = law_sample(
-                b, j, W[(OK1 + AUX_T + j) * BLK + r], W[(OC + CV_SIGN) * BLK + r], lo, hi,
-                W[(OC + CV_AW) * BLK + r], W[(OC + CV_TT) * BLK + r], W[(OC + CV_TS) * BLK + r],
-                law, lout, xc, xn,
-            )  # fmt: skip
+        W[(OX + 10) * BLK + r], W[(OX + 11) * BLK + r] = law_sample_row(
+            b, W[(OK1 + AUX_T) * BLK + r], W[(OK1 + AUX_T + 1) * BLK + r],
+            W[(OC + CV_SIGN) * BLK + r], bnd, W[(OC + CV_AW) * BLK + r],
+            W[(OC + CV_TT) * BLK + r], W[(OC + CV_TS) * BLK + r], coef, bias, xc, v, uc, fz,
+        )  # fmt: skip
         return
     pv_r = _plant_row(r, W)
     g_r = np.empty((1, 6))
@@ -285,7 +287,7 @@ def _digital_sample(
 
 @parallel_kernel
 def advance_kernel(
-    k0, k1, xs, gains, pv, cv, law, lout, xc, tp, seg, seg_n, smp, smp_h, smp_n,
+    k0, k1, xs, gains, pv, cv, coef, bias, xc, tp, seg, seg_n, smp, smp_h, smp_n,
     dt, n_steps, rec_every, err_lim, vel_lim, rec, acc, stop, block,
 ):  # fmt: skip
     """Advance every row over the samples ``k0 <= k < k1`` in place, blocks of ``block``
@@ -299,10 +301,11 @@ def advance_kernel(
         States (module docstring of :mod:`pidgym.systems.exo.simulate`), read and written.
     gains (B, 6), pv (B, PV_SIZE), cv (B, CV_SIZE)
         Gains, packed plant and controller rows (this segment's).
-    law, lout, xc
-        Packed discrete controller law and its states (:mod:`pidgym.systems.exo.linear_law`;
-        ``xc`` read and written); with ``nx = 0`` (:func:`~pidgym.systems.exo.linear_law.
-        empty_law`) the rows run the exoskeleton's PID.
+    coef, bias, xc
+        Packed discrete controller laws ``(B, 2, width)``, bias currents ``(B, 2)`` and the
+        laws' states ``(B, 2, nx)`` (:mod:`pidgym.systems.exo.linear_law`; ``xc`` read and
+        written); with ``nx = 0`` (:func:`~pidgym.systems.exo.linear_law.empty_law`) the rows
+        run the exoskeleton's PID.
     tp, seg, seg_n, smp, smp_h, smp_n
         Packed human motions (:func:`pidgym.systems.exo.human_pack.pack_motions`).
     dt : float
@@ -325,6 +328,6 @@ def advance_kernel(
         r0 = ib * bs
         nb = min(bs, n - r0)
         _advance_block(
-            r0, nb, k0, k1, xs, gains, pv, cv, law, lout, xc, tp, seg, seg_n, smp, smp_h, smp_n,
+            r0, nb, k0, k1, xs, gains, pv, cv, coef, bias, xc, tp, seg, seg_n, smp, smp_h, smp_n,
             dt, n_steps, rec_every, err_lim, vel_lim, rec, acc, stop,
         )  # fmt: skip

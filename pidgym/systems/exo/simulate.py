@@ -119,7 +119,7 @@ def run_kernel(
     """The whole episode of every row; returns ``rec (B, n_rec, rec_cols)``, ``acc (B, 8)``,
     ``stop (B,)``.
 
-    ``law``: the packed discrete law ``(law, out, xc0)`` of
+    ``law``: the packed discrete laws ``(coef, bias, xc0)`` of
     :mod:`pidgym.systems.exo.linear_law` (``xc0`` is copied, not written), or ``None``: the
     exoskeleton's PID.
 
@@ -133,10 +133,10 @@ def run_kernel(
     acc = np.zeros((nb, N_ACC))
     stop = np.full(nb, -1, dtype=np.int64)
     xs = np.array(x0, dtype=float, order="C")
-    lw, lout, xc0 = empty_law(nb) if law is None else law
+    coef, bias, xc0 = empty_law(nb) if law is None else law
     xc = np.array(xc0, dtype=float, order="C")
     advance_kernel(
-        0, n_steps + 1, xs, gains, pv, cv, lw, lout, xc, *pack, float(dt), int(n_steps),
+        0, n_steps + 1, xs, gains, pv, cv, coef, bias, xc, *pack, float(dt), int(n_steps),
         int(rec_every), float(err_lim), float(vel_lim), rec, acc, stop,
         block_size(nb, _threads()),
     )  # fmt: skip
