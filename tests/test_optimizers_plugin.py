@@ -132,7 +132,7 @@ from gymnasium.utils.env_checker import check_env
 import pidgym
 from pidgym.controllers.structures import available_structures, get_structure
 from pidgym.envs.registration import ENV_IDS
-from pidgym.problems import available_problems, make_problem
+from pidgym.problems import available_problems, make_problem, record_at
 from pidgym.tuning import RunSpec, run_tuning
 
 out = {"structures": list(available_structures()), "problems": available_problems(),
@@ -147,7 +147,7 @@ rec = run_tuning(RunSpec("example-tank", "de", seed=0, budget=60, config={"pop_s
 out["tuned"] = {"best_cost": rec["best_cost"], "best_gains": rec["best_gains"],
                 "evaluate": rec["evaluate"]}
 prob = make_problem("example-tank")
-out["weak"] = prob.record_at(np.array([0.01, 0.001, 1.0]), 0)["cost"]
+out["weak"] = record_at(prob, np.array([0.01, 0.001, 1.0]), 0)["cost"]
 # the same plant under a built-in structure, and the plug-in structure's C(jw)
 pid = make_problem("example-tank", controller="fopid")
 out["fopid_names"] = list(pid.space.names)
