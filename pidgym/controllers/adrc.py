@@ -102,11 +102,21 @@ class ADRC(ControllerStructure):
 
     @property
     def parameters(self) -> tuple[Parameter, ...]:
+        pos = dict(domain=(0.0, float("inf")), open_domain=True)
         return (
-            Parameter("b0", "-", 0.1, 10.0, True, "input-gain estimate (1 for an exact CTC)"),
-            Parameter("omega_c", "rad/s", 5.0, 500.0, True, "controller bandwidth"),
-            Parameter("omega_o", "rad/s", 10.0, 5000.0, True, "observer bandwidth"),
-        )
+            Parameter(
+                "b0", "-", 0.1, 10.0, True, "input-gain estimate (1 for an exact CTC)",
+                (0.1, 10.0), 1.0, 2.0, **pos,
+            ),
+            Parameter(
+                "omega_c", "rad/s", 5.0, 500.0, True, "controller bandwidth",
+                (0.1, 10.0), 0.0, 1.0, **pos,
+            ),
+            Parameter(
+                "omega_o", "rad/s", 10.0, 5000.0, True, "observer bandwidth",
+                (0.3, 100.0), 0.0, 1.0, **pos,
+            ),
+        )  # fmt: skip
 
     def unpack(self, P: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Checked ``(b0, omega_c, omega_o)`` columns ``(n,)``."""

@@ -42,6 +42,8 @@ from pidgym.controllers.structure_base import (
     Parameter,
     c2d_batch,
     check_ts,
+    jomega,
+    pid_parameter,
 )
 from pidgym.errors import ConfigError, GainError
 
@@ -138,15 +140,16 @@ class FOPID(ControllerStructure):
 
     @property
     def parameters(self) -> tuple[Parameter, ...]:
+        orders = dict(domain=(0.0, 2.0), open_domain=True)
         ps = (
-            Parameter("kp", "1/s^2", 1.0, 1e4, True, "proportional gain"),
-            Parameter("ki", "1/s^(2+lam)", 1e-3, 1e6, True, "integral gain"),
-            Parameter("lam", "-", 0.5, 1.5, False, "integral order λ"),
-            Parameter("kd", "1/s^(2-mu)", 1e-3, 1e3, True, "derivative gain"),
-            Parameter("mu", "-", 0.5, 1.5, False, "derivative order μ"),
+            pid_parameter("kp", "1/s^2", "proportional gain"),
+            pid_parameter("ki", "1/s^(2+lam)", "integral gain"),
+            Parameter("lam", "-", 0.5, 1.5, False, "integral order λ", **orders),
+            pid_parameter("kd", "1/s^(2-mu)", "derivative gain"),
+            Parameter("mu", "-", 0.5, 1.5, False, "derivative order μ", **orders),
         )
         if self.tf == "free":
-            ps = ps + (Parameter("tf", "s", 1e-5, 0.1, True, "output filter time constant"),)
+            ps = ps + (pid_parameter("tf", "s", "output filter time constant"),)
         return ps
 
     def unpack(self, P: Any) -> tuple[np.ndarray, ...]:
@@ -173,8 +176,7 @@ class FOPID(ControllerStructure):
     def frequency_response(self, P: Any, omega: Any) -> np.ndarray:
         """Exact ``C(jω) = (Kp + Ki (jω)^-λ + Kd (jω)^μ)/(1 + j Tf ω)`` ``(n, m)``."""
         kp, ki, lam, kd, mu, tf = (c[:, None] for c in self.unpack(P))
-        w = np.asarray(omega, dtype=np.float64)[None, :]
-        jw = 1j * w
+        jw = jomega(omega)
         return (kp + ki * jw ** (-lam) + kd * jw**mu) / (1.0 + tf * jw)
 
     def oustaloup_band(self, ts: float) -> tuple[float, float]:

@@ -49,6 +49,8 @@ from pidgym.controllers.structure_base import (
     Parameter,
     c2d_batch,
     check_ts,
+    jomega,
+    pid_parameter,
 )
 from pidgym.errors import ConfigError
 from pidgym.registry import Registry
@@ -63,15 +65,6 @@ __all__ = [
 ]
 
 ENTRY_POINT_GROUP = "pidgym.controllers"
-
-_BOUNDS = {
-    "kp": (1.0, 1e4, "1/s^2"),
-    "ti": (1e-2, 2e3, "s"),
-    "td": (1e-4, 1.0, "s"),
-    "ki": (1e-3, 1e6, "1/s^3"),
-    "kd": (1e-3, 1e3, "1/s"),
-    "tf": (1e-5, 0.1, "s"),
-}
 
 
 def _tf_option(tf: Any) -> Any:
@@ -113,7 +106,7 @@ class PID(ControllerStructure):
         names = ("kp", "ti", "td") if self.form == "standard" else ("kp", "ki", "kd")
         if self.tf == "free":
             names = names + ("tf",)
-        return tuple(Parameter(n, _BOUNDS[n][2], _BOUNDS[n][0], _BOUNDS[n][1], True) for n in names)
+        return tuple(pid_parameter(n) for n in names)
 
     def gains(self, P: Any) -> Any:
         """``(n,)`` :class:`pidgym.controllers.pid.PIDGains` of the rows of ``P``."""
@@ -129,7 +122,7 @@ class PID(ControllerStructure):
     def frequency_response(self, P: Any, omega: Any) -> np.ndarray:
         """``C(jω) = (Kp + Ki/(jω) + Kd jω)/(1 + j Tf ω)`` ``(n, m)``."""
         g = self.gains(P)
-        jw = 1j * np.asarray(omega, dtype=np.float64)[None, :]
+        jw = jomega(omega)
         kp, ki, kd, tf = (np.ravel(a)[:, None] for a in (g.kp, g.ki, g.kd, g.tf))
         return (kp + ki / jw + kd * jw) / (1.0 + tf * jw)
 
@@ -160,16 +153,13 @@ class PID2DOF(ControllerStructure):
 
     @property
     def parameters(self) -> tuple[Parameter, ...]:
-        ps = tuple(
-            Parameter(n, _BOUNDS[n][2], _BOUNDS[n][0], _BOUNDS[n][1], True)
-            for n in ("kp", "ki", "kd")
-        )
+        ps = tuple(pid_parameter(n) for n in ("kp", "ki", "kd"))
         ps = ps + (
             Parameter("b", "-", 0.0, 1.0, False, "proportional set-point weight"),
             Parameter("c", "-", 0.0, 1.0, False, "derivative set-point weight"),
         )
         if self.tf == "free":
-            ps = ps + (Parameter("tf", "s", *_BOUNDS["tf"][:2], True),)
+            ps = ps + (pid_parameter("tf"),)
         return ps
 
     def _cols(self, P: Any) -> tuple[np.ndarray, ...]:
@@ -183,7 +173,7 @@ class PID2DOF(ControllerStructure):
     def frequency_response(self, P: Any, omega: Any) -> np.ndarray:
         """Feedback part ``C(jω) = (Kp + Ki/(jω) + Kd jω)/(1 + j Tf ω)`` (``u = -C y``)."""
         kp, ki, kd, _, _, tf = (c[:, None] for c in self._cols(P))
-        jw = 1j * np.asarray(omega, dtype=np.float64)[None, :]
+        jw = jomega(omega)
         return (kp + ki / jw + kd * jw) / (1.0 + tf * jw)
 
     def discretize(self, P: Any, ts: float) -> DiscreteController:
