@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from pidgym.controllers.structure_base import INPUTS, N_IN, DiscreteController
 from pidgym.errors import ConfigError, GainError, ShapeError
 from pidgym.jit import kernel
 
@@ -221,6 +222,57 @@ def discrete_controller_ss(
         Ac[:, 1, :] = Cc
         Bc[:, 1] = Dc
     return Ac, Bc, Cc, Dc
+
+
+def loop_pid_discrete_controller(G: np.ndarray, config: LoopPIDConfig) -> DiscreteController:
+    """The digital law (module docstring) as a :class:`DiscreteController`, one row per gain
+    row of ``G (n, 4)``: what the loop simulator runs and the sampled analysis evaluates.
+
+    States ``x = [I, F, ed_prev]`` (integral, derivative state ``D_{k-1}`` or filtered output
+    ``u_{k-1}``, previous ``c r − y``); inputs of :data:`~pidgym.controllers.structure_base.
+    INPUTS` (``e, r, ṙ, y``, the measured ``y``); ``I`` is the state held by conditional
+    integration. With ``a = tf/(tf + h)`` and ``kdd`` of :func:`loop_pid_coefficients`::
+
+        "derivative":  u = I + a F − kdd ed_prev + (kp b + kdd c) r − (kp + kdd) y
+                       F+ = a F − kdd ed_prev + kdd c r − kdd y
+        "output":      u = (1 − a)(I − kdd ed_prev + (kp b + kdd c) r − (kp + kdd) y) + a F
+                       F+ = u
+        I+ = I + ki h e,   ed_prev+ = c r − y
+    """
+    G = np.asarray(G, dtype=float)
+    n = G.shape[0]
+    h = float(config.period)
+    kp, ki, kd, tf = (G[:, j] for j in range(4))
+    out_filter = config.filter == "output"
+    a = tf / (tf + h)
+    kdd = kd / h if out_filter else kd / (tf + h)
+    ie, ir, iy = INPUTS.index("e"), INPUTS.index("r"), INPUTS.index("y")
+    b, c = float(config.b), float(config.c)
+    ad = np.zeros((n, 3, 3))
+    bd = np.zeros((n, 3, N_IN))
+    cd = np.zeros((n, 3))
+    dd = np.zeros((n, N_IN))
+    g = (1.0 - a) if out_filter else np.ones(n)
+    cd[:, 0] = g
+    cd[:, 1] = a
+    cd[:, 2] = -g * kdd
+    dd[:, ir] = g * (kp * b + kdd * c)
+    dd[:, iy] = -g * (kp + kdd)
+    ad[:, 0, 0] = 1.0
+    bd[:, 0, ie] = ki * h
+    if out_filter:
+        ad[:, 1, :] = cd
+        bd[:, 1, :] = dd
+    else:
+        ad[:, 1, 1] = a
+        ad[:, 1, 2] = -kdd
+        bd[:, 1, ir] = kdd * c
+        bd[:, 1, iy] = -kdd
+    bd[:, 2, ir] = c
+    bd[:, 2, iy] = -1.0
+    integ = np.zeros((n, 3))
+    integ[:, 0] = 1.0
+    return DiscreteController(ad, bd, np.zeros((n, 3)), cd, dd, integ, h, "loop-" + config.filter)
 
 
 @kernel

@@ -1,4 +1,6 @@
-"""Batched closed-loop simulation of a sampled LTI plant with dead time under a loop PI/PID.
+"""Batched closed-loop simulation of a sampled LTI plant with dead time under any discrete
+controller realisation (loop PI/PID, or a structure's :class:`~pidgym.controllers.
+structure_base.DiscreteController`).
 
 One compiled kernel (:func:`pidgym.jit.parallel_kernel`; ``PIDGYM_PURE_NUMPY=1`` runs the
 same source as numpy) runs a population ``(n,)`` of controllers, each on its plant row
@@ -10,8 +12,17 @@ Per control sample ``k = 0..N`` (``t_k = k h``, ``N = round(horizon/h)``):
    :mod:`pidgym.analysis.lti`); the controller sees ``y_k + n_k`` (measurement noise ``n_k``
    drawn from a seeded Generator by the caller), the metrics use the true ``y_k``;
 2. ``e_k = y_k − r_k`` is accumulated (below); at ``k = N`` the run ends;
-3. ``u_k`` from :func:`pidgym.controllers.loop_pid.loop_pid_step` (limits, anti-windup);
-4. the plant input is ``v_k = u_k + d_k`` (load disturbance at the plant input, so it passes
+3. ``u_k`` from the row's discrete law (per row, ``nc`` states ``x_c``, inputs
+   ``v = [e, r, ṙ, y_meas]`` with ``e = r − y_meas`` and ``ṙ = 0``)::
+
+       x_c[0] = init v_0,   u_k = Cd x_c + Dd v_k,   u_a = clip(u_k, u_min, u_max)
+       x_c[k+1] = Ad x_c + Bd v_k + Bu u_a
+
+   with conditional integration: the states flagged ``integrator`` keep their value at
+   sample ``k`` when ``u_k > u_max`` and ``e_k > 0`` or ``u_k < u_min`` and ``e_k < 0``;
+   an observer (``Bu ≠ 0``, ADRC's ESO) is fed the applied ``u_a``. The loop PI/PID is the
+   realisation :func:`pidgym.controllers.loop_pid.loop_pid_discrete_controller`;
+4. the plant input is ``v_k = u_a + d_k`` (load disturbance at the plant input, so it passes
    through the dead time like ``u``); ``x_{k+1} = Phi x_k + G0 v_{k-m} + G1 v_{k-m-1}``.
 
 Tests: ``r_k = r_amp``, ``d_k = d_amp`` for all ``k >= 0`` (steps at ``t = 0``, plant at rest).
@@ -30,12 +41,14 @@ samples before it.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from pidgym.controllers.loop_pid import LoopPIDConfig, loop_pid_coefficients, loop_pid_step
+from pidgym.controllers.loop_pid import LoopPIDConfig, loop_pid_discrete_controller
+from pidgym.controllers.structure_base import DiscreteController
 from pidgym.errors import ConfigError, ShapeError
 from pidgym.jit import is_compiled, kernel, parallel_kernel, prange
 from pidgym.systems.loop.metrics import METRIC_NAMES, N_METRICS, series_metrics_k
@@ -56,8 +69,15 @@ def _simulate_block(
     D: np.ndarray,
     m_arr: np.ndarray,
     pidx: np.ndarray,
-    gains: np.ndarray,
-    cfg: np.ndarray,
+    ad: np.ndarray,
+    bd: np.ndarray,
+    bu: np.ndarray,
+    cd: np.ndarray,
+    dd: np.ndarray,
+    integ: np.ndarray,
+    init: np.ndarray,
+    u_min: float,
+    u_max: float,
     h: float,
     n_steps: int,
     r_amp: float,
@@ -71,15 +91,12 @@ def _simulate_block(
     """Simulate rows ``i0..i1-1`` into ``out`` (and ``ys``, ``us`` when they have columns).
 
     The plant input ``v`` lives in a ring of ``M = max m + 2`` samples per row: ``v_k`` is
-    written at ``k mod M`` before ``v_{k-m}`` and ``v_{k-m-1}`` are read.
+    written at ``k mod M`` before ``v_{k-m}`` and ``v_{k-m-1}`` are read. The controller is
+    the discrete law of the module docstring (rows' matrices copied rows-innermost).
     """
     nb = i1 - i0
     nx = Phi.shape[1]
-    out_filter = cfg[0] > 0.5
-    b = cfg[1]
-    c = cfg[2]
-    u_min = cfg[3]
-    u_max = cfg[4]
+    nc = ad.shape[1]
     has_noise = noise.shape[1] > 0
     rec = ys.shape[1] > 0
     mmax = 0
@@ -98,41 +115,57 @@ def _simulate_block(
     g0 = np.empty((nx, nb))
     g1 = np.empty((nx, nb))
     cc = np.empty((nx, nb))
-    dd = np.empty(nb)
+    dpl = np.empty(nb)
     mm = np.empty(nb, np.int64)
-    kp = np.empty(nb)
-    kih = np.empty(nb)
-    fa = np.empty(nb)
-    kdd = np.empty(nb)
-    integ = np.zeros(nb)
-    filt = np.zeros(nb)
-    edp = np.zeros(nb)
+    ka = np.empty((nc, nc, nb))
+    kb = np.empty((nc, 4, nb))
+    kbu = np.empty((nc, nb))
+    kc = np.empty((nc, nb))
+    kd = np.empty((4, nb))
+    kint = np.empty((nc, nb))
+    kinit = np.empty((nc, 4, nb))
+    xc = np.zeros((nc, nb))
+    xcn = np.zeros((nc, nb))
+    ev = np.zeros(nb)
+    ym = np.zeros(nb)
+    uk = np.zeros(nb)
+    ua = np.zeros(nb)
+    hold = np.zeros(nb, np.bool_)
     last = np.full(nb, n_steps, np.int64)
     alive = np.ones(nb, np.bool_)
     t_div = np.full(nb, np.nan)
     for q in range(nb):
         p = pidx[i0 + q]
+        r = i0 + q
         mm[q] = m_arr[p]
-        dd[q] = D[p]
+        dpl[q] = D[p]
         for a in range(nx):
             g0[a, q] = G0[p, a]
             g1[a, q] = G1[p, a]
             cc[a, q] = C[p, a]
             for j in range(nx):
                 ph[a, j, q] = Phi[p, a, j]
-        r = i0 + q
-        kp[q], kih[q], fa[q], kdd[q] = loop_pid_coefficients(
-            gains[r, 0], gains[r, 1], gains[r, 2], gains[r, 3], h, out_filter
-        )
+        for a in range(nc):
+            kbu[a, q] = bu[r, a]
+            kc[a, q] = cd[r, a]
+            kint[a, q] = integ[r, a]
+            for j in range(nc):
+                ka[a, j, q] = ad[r, a, j]
+            for j in range(4):
+                kb[a, j, q] = bd[r, a, j]
+                kinit[a, j, q] = init[r, a, j]
+        for j in range(4):
+            kd[j, q] = dd[r, j]
     n_alive = nb
     base = 0  # k mod M
+    rd = 0.0  # reference rate: steps at t = 0, constant after
     for k in range(n_steps + 1):
         # ---- output y_k = C x_k + D v_{k-m-1}
         for q in range(nb):
             io = base - mm[q] - 1
             if io < 0:
                 io += M
-            yk[q] = dd[q] * buf[io, q]
+            yk[q] = dpl[q] * buf[io, q]
         for a in range(nx):
             for q in range(nb):
                 yk[q] += cc[a, q] * x[a, q]
@@ -148,23 +181,56 @@ def _simulate_block(
                     x[a, q] = 0.0
                 for j in range(M):
                     buf[j, q] = 0.0
-                kp[q] = kih[q] = kdd[q] = 0.0
-                integ[q] = filt[q] = edp[q] = 0.0
+                for a in range(nc):
+                    xc[a, q] = 0.0
         if rec:
             for q in range(nb):
                 if alive[q]:
                     ys[i0 + q, k] = yk[q]
         if k == n_steps or n_alive == 0:
             break
-        # ---- digital law and plant input v_k = u_k + d
+        # ---- digital law: v = [e, r, ṙ, y_meas], u = Cd x + Dd v, x+ = Ad x + Bd v + Bu u_a
         for q in range(nb):
-            ym = yk[q] + noise[i0 + q, k] if has_noise else yk[q]
-            u, _, integ[q], filt[q], edp[q] = loop_pid_step(
-                kp[q], kih[q], fa[q], kdd[q], out_filter, b, c, u_min, u_max, r_amp, ym,
-                integ[q], filt[q], edp[q],
-            )  # fmt: skip
-            uu[k, q] = u
-            buf[base, q] = u + d_amp
+            ym[q] = yk[q] + noise[i0 + q, k] if has_noise else yk[q]
+            ev[q] = r_amp - ym[q]
+        if k == 0:
+            for a in range(nc):
+                for q in range(nb):
+                    xc[a, q] = (
+                        kinit[a, 0, q] * ev[q] + kinit[a, 1, q] * r_amp
+                        + kinit[a, 2, q] * rd + kinit[a, 3, q] * ym[q]
+                    )  # fmt: skip
+        for q in range(nb):
+            uk[q] = 0.0
+        for a in range(nc):
+            for q in range(nb):
+                uk[q] += kc[a, q] * xc[a, q]
+        for q in range(nb):
+            u = uk[q] + kd[0, q] * ev[q]
+            u += kd[1, q] * r_amp
+            u += kd[2, q] * rd
+            u += kd[3, q] * ym[q]
+            if not alive[q]:
+                u = 0.0
+            uk[q] = u
+            ua[q] = min(max(u, u_min), u_max)
+            hold[q] = (u > u_max and ev[q] > 0.0) or (u < u_min and ev[q] < 0.0)
+            uu[k, q] = ua[q]
+            buf[base, q] = ua[q] + d_amp
+        for a in range(nc):
+            for q in range(nb):
+                acc = kb[a, 0, q] * ev[q] + kb[a, 1, q] * r_amp
+                acc += kb[a, 2, q] * rd
+                acc += kb[a, 3, q] * ym[q]
+                acc += kbu[a, q] * ua[q]
+                xcn[a, q] = acc
+            for j in range(nc):
+                for q in range(nb):
+                    xcn[a, q] += ka[a, j, q] * xc[j, q]
+            for q in range(nb):
+                if (hold[q] and kint[a, q] != 0.0) or not alive[q]:
+                    xcn[a, q] = xc[a, q]
+        xc, xcn = xcn, xc
         for q in range(nb):
             ic = base - mm[q]
             if ic < 0:
@@ -195,8 +261,15 @@ def simulate_loop_k(
     D: np.ndarray,
     m_arr: np.ndarray,
     pidx: np.ndarray,
-    gains: np.ndarray,
-    cfg: np.ndarray,
+    ad: np.ndarray,
+    bd: np.ndarray,
+    bu: np.ndarray,
+    cd: np.ndarray,
+    dd: np.ndarray,
+    integ: np.ndarray,
+    init: np.ndarray,
+    u_min: float,
+    u_max: float,
     h: float,
     n_steps: int,
     r_amp: float,
@@ -208,11 +281,11 @@ def simulate_loop_k(
     us: np.ndarray,
 ) -> None:
     """All rows, in blocks of :data:`BLOCK` rows, on one thread."""
-    n = gains.shape[0]
+    n = ad.shape[0]
     for i0 in range(0, n, BLOCK):
         _simulate_block(
-            i0, min(n, i0 + BLOCK), Phi, G0, G1, C, D, m_arr, pidx, gains, cfg, h, n_steps,
-            r_amp, d_amp, noise, y_bound, out, ys, us,
+            i0, min(n, i0 + BLOCK), Phi, G0, G1, C, D, m_arr, pidx, ad, bd, bu, cd, dd, integ,
+            init, u_min, u_max, h, n_steps, r_amp, d_amp, noise, y_bound, out, ys, us,
         )  # fmt: skip
 
 
@@ -225,8 +298,15 @@ def simulate_loop_parallel_k(
     D: np.ndarray,
     m_arr: np.ndarray,
     pidx: np.ndarray,
-    gains: np.ndarray,
-    cfg: np.ndarray,
+    ad: np.ndarray,
+    bd: np.ndarray,
+    bu: np.ndarray,
+    cd: np.ndarray,
+    dd: np.ndarray,
+    integ: np.ndarray,
+    init: np.ndarray,
+    u_min: float,
+    u_max: float,
     h: float,
     n_steps: int,
     r_amp: float,
@@ -238,13 +318,13 @@ def simulate_loop_parallel_k(
     us: np.ndarray,
 ) -> None:
     """:func:`simulate_loop_k` with the blocks spread over the numba threads (same numbers)."""
-    n = gains.shape[0]
+    n = ad.shape[0]
     n_blocks = (n + BLOCK - 1) // BLOCK
     for blk in prange(n_blocks):
         i0 = blk * BLOCK
         _simulate_block(
-            i0, min(n, i0 + BLOCK), Phi, G0, G1, C, D, m_arr, pidx, gains, cfg, h, n_steps,
-            r_amp, d_amp, noise, y_bound, out, ys, us,
+            i0, min(n, i0 + BLOCK), Phi, G0, G1, C, D, m_arr, pidx, ad, bd, bu, cd, dd, integ,
+            init, u_min, u_max, h, n_steps, r_amp, d_amp, noise, y_bound, out, ys, us,
         )  # fmt: skip
 
 
@@ -270,7 +350,7 @@ class LoopSimResult:
 
 def simulate_loop(
     plants: dict[str, np.ndarray],
-    gains: np.ndarray,
+    gains: np.ndarray | None,
     config: LoopPIDConfig,
     horizon: float,
     *,
@@ -281,6 +361,7 @@ def simulate_loop(
     y_bound: float = 1e6,
     record: bool = False,
     parallel: bool = False,
+    controller: DiscreteController | None = None,
 ) -> LoopSimResult:
     """Simulate a population of loop controllers on stacked sampled plants.
 
@@ -289,9 +370,12 @@ def simulate_loop(
     plants : dict
         :func:`pidgym.analysis.lti.stack_discrete` arrays (``P`` plants of one ``nx``), sampled
         at ``config.period``.
-    gains : ndarray, shape (n, 4)
-        Parallel gains kp, ki, kd, tf (:func:`pidgym.controllers.loop_pid.parallel_gains`).
+    gains : ndarray, shape (n, 4), or None
+        Parallel PI/PID gains kp, ki, kd, tf (:func:`pidgym.controllers.loop_pid.
+        parallel_gains`), run as :func:`~pidgym.controllers.loop_pid.
+        loop_pid_discrete_controller`; ``None`` with ``controller``.
     config : LoopPIDConfig
+        Control period and actuator limits (and the PI/PID settings of ``gains``).
     horizon : float
         Simulated time, s (``N = round(horizon / period)`` samples after ``t = 0``).
     setpoint, load : float
@@ -306,12 +390,23 @@ def simulate_loop(
         Also return the time series.
     parallel : bool
         Spread the rows over the numba threads (identical results).
+    controller : DiscreteController, optional
+        The discrete realisations ``(n,)`` to run instead of ``gains`` (period
+        ``config.period``).
     """
-    gains = np.ascontiguousarray(gains, dtype=float)
-    if gains.ndim != 2 or gains.shape[1] != 4:
-        raise ShapeError(f"gains must have shape (n, 4) (kp, ki, kd, tf), got {gains.shape}")
-    n = gains.shape[0]
     h = float(config.period)
+    if controller is None:
+        if gains is None:
+            raise ConfigError("simulate_loop needs gains (n, 4) or a DiscreteController")
+        gains = np.ascontiguousarray(gains, dtype=float)
+        if gains.ndim != 2 or gains.shape[1] != 4:
+            raise ShapeError(f"gains must have shape (n, 4) (kp, ki, kd, tf), got {gains.shape}")
+        controller = loop_pid_discrete_controller(gains, config)
+    elif abs(controller.ts - h) > 1e-12 * h:
+        raise ConfigError(
+            f"the controller is discretised at {controller.ts} s; the loop runs at {h} s"
+        )
+    n = controller.n
     if not (np.isfinite(horizon) and horizon >= h):
         raise ConfigError(f"horizon must be >= the control period {h} s, got {horizon}")
     n_steps = int(round(horizon / h))
@@ -327,22 +422,18 @@ def simulate_loop(
         noise_a = np.ascontiguousarray(noise, dtype=float)
         if noise_a.shape != (n, n_steps + 1):
             raise ShapeError(f"noise must have shape {(n, n_steps + 1)}, got {noise_a.shape}")
-    cfg = np.array(
-        [1.0 if config.filter == "output" else 0.0, config.b, config.c, config.u_min, config.u_max]
-    )
     out = np.empty((n, N_METRICS))
     ys = np.full((n, n_steps + 1) if record else (n, 0), np.nan)
     us = np.full((n, n_steps + 1) if record else (n, 0), np.nan)
     kern = simulate_loop_parallel_k if parallel else simulate_loop_k
+    f64 = functools.partial(np.ascontiguousarray, dtype=np.float64)
     kern(
-        np.ascontiguousarray(plants["Phi"], dtype=float),
-        np.ascontiguousarray(plants["G0"], dtype=float),
-        np.ascontiguousarray(plants["G1"], dtype=float),
-        np.ascontiguousarray(plants["C"], dtype=float),
-        np.ascontiguousarray(plants["D"], dtype=float),
-        np.ascontiguousarray(plants["m"], dtype=np.int64),
-        pidx, gains, cfg, h, n_steps, float(setpoint), float(load), noise_a, float(y_bound),
-        out, ys, us,
+        f64(plants["Phi"]), f64(plants["G0"]), f64(plants["G1"]), f64(plants["C"]),
+        f64(plants["D"]), np.ascontiguousarray(plants["m"], dtype=np.int64), pidx,
+        f64(controller.ad), f64(controller.bd), f64(controller.bu), f64(controller.cd),
+        f64(controller.dd), f64(controller.integrator), f64(controller.init_matrix),
+        float(config.u_min), float(config.u_max), h, n_steps, float(setpoint), float(load),
+        noise_a, float(y_bound), out, ys, us,
     )  # fmt: skip
     metrics = {name: out[:, j].copy() for j, name in enumerate(METRIC_NAMES)}
     metrics["diverged"] = metrics["diverged"] > 0.5
