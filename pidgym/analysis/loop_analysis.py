@@ -47,13 +47,18 @@ import numpy as np
 import scipy.signal
 
 from pidgym.analysis.lti import DiscretePlant, LTIPlant, discretize
-from pidgym.analysis.peaks import peaks_k
-from pidgym.analysis.stability import closed_loop_spectral_radius
+from pidgym.analysis.peaks import GOLDEN, peaks_k
+from pidgym.analysis.stability import (
+    closed_loop_spectral_radius,
+    idle_integrators,
+    realisation_spectral_radius,
+)
 from pidgym.controllers.loop_pid import (
     LoopPIDConfig,
     controller_response,
     discrete_controller_response,
 )
+from pidgym.controllers.structure_base import ControllerStructure, DiscreteController, ss_response
 from pidgym.errors import ConfigError
 
 FIGURES = ("ms", "mt", "noise_gain", "disk", "margins")
@@ -106,12 +111,50 @@ def _plant_zpk(plant: LTIPlant | DiscretePlant) -> tuple[np.ndarray, np.ndarray,
     return np.atleast_1d(z).astype(complex), np.atleast_1d(p).astype(complex), float(k)
 
 
+class _PIDRows:
+    """``C(ω)`` of loop PI/PID gain rows ``G (n, 4)`` (continuous or the digital law)."""
+
+    def __init__(self, G: np.ndarray, filt: str, period: float, sampled: bool):
+        self.G, self.filter, self.h, self.sampled = G, filt, period, sampled
+
+    def __call__(self, rows: np.ndarray, w: np.ndarray) -> np.ndarray:
+        G = self.G[rows]
+        if self.sampled:
+            return discrete_controller_response(G, w, self.h, self.filter)
+        return controller_response(G, w, self.filter)
+
+
+class _StructureRows:
+    """``C(ω)`` of a structure's parameter rows: the exact ``C(jω)`` of the structure, or
+    the sampled ``C_d(e^{jωh})`` of its discrete realisation (the one that is simulated)."""
+
+    def __init__(
+        self, structure: ControllerStructure, P: np.ndarray, dc: DiscreteController, sampled: bool
+    ):
+        self.structure, self.P, self.sampled, self.h = structure, P, sampled, dc.ts
+        self.ss = dc.measurement_ss()
+
+    def __call__(self, rows: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """``w`` is ``(1, m)`` (shared) or ``(k, m)`` (one grid per row of ``rows``)."""
+        if self.sampled:
+            ac, bc, cc, dc = (a[rows] for a in self.ss)
+            return -ss_response(ac, bc, cc, dc, np.exp(1j * w * self.h))
+        if w.shape[0] == 1:
+            return self.structure.frequency_response(self.P[rows], w[0])
+        return self.structure.response_per_row(self.P[rows], w)
+
+
 class _LoopResponse:
     """``L(ω)``, ``C(ω)`` for row subsets at per-row frequencies (zpk plant evaluation)."""
 
-    def __init__(self, plant: LTIPlant, G: np.ndarray, filt: str, period: float, sampled: bool):
-        self.G = G
-        self.filter = filt
+    def __init__(
+        self,
+        plant: LTIPlant | DiscretePlant,
+        controller: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        period: float,
+        sampled: bool,
+    ):
+        self.ctrl = controller
         self.sampled = sampled
         self.h = period
         if sampled:
@@ -133,10 +176,7 @@ class _LoopResponse:
         return out * np.exp(-1j * w * self.delay)
 
     def controller(self, rows: np.ndarray, w: np.ndarray) -> np.ndarray:
-        G = self.G[rows]
-        if self.sampled:
-            return discrete_controller_response(G, w, self.h, self.filter)
-        return controller_response(G, w, self.filter)
+        return self.ctrl(rows, w)
 
     def both(self, rows: np.ndarray, w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         c = self.controller(rows, w)
@@ -167,7 +207,8 @@ def _default_grid(
 ) -> tuple[np.ndarray, np.ndarray]:
     """:func:`frequency_grid` and the plant's response on it, cached (plant-only work)."""
     w = frequency_grid(plant, config, sampled, n_grid)
-    resp = _LoopResponse(dp if sampled else plant, np.zeros((0, 4)), "", config.period, sampled)
+    resp = _LoopResponse(dp if sampled else plant, _PIDRows(np.zeros((0, 4)), "", 0.0, False),
+                         config.period, sampled)  # fmt: skip
     Pg = np.ascontiguousarray(resp.plant(w))
     return w, Pg  # callers only read them
 
@@ -233,29 +274,171 @@ def analyze_loop(
         Subset of :data:`FIGURES` to compute (default all); the others are NaN ("not
         computed" in the reasons). Stability is always computed.
     """
-    figs = set(FIGURES if figures is None else figures)
-    if figs - set(FIGURES):
-        raise ConfigError(f"figures must be among {FIGURES}, got {sorted(figs - set(FIGURES))}")
+    figs = _figure_set(figures)
     G = np.ascontiguousarray(G, dtype=float)
     n = G.shape[0]
     sampled = sampled or plant.is_discrete
     dp = dplant if dplant is not None else discretize(plant, config.period)
-    resp = _LoopResponse(dp if sampled else plant, G, config.filter, config.period, sampled)
-    if omega is None:
-        w, Pg = _default_grid(plant, dp, sampled, config, int(n_grid))
-    else:
-        w = np.ascontiguousarray(omega, dtype=float)
-        Pg = np.ascontiguousarray(resp.plant(w))
-    logw = np.log(w)
-    want = np.array([f in figs for f in ("ms", "mt", "noise_gain", "disk")])
-    vals = np.empty((n, 4))
-    wpk = np.empty((n, 4))
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+    rows = _PIDRows(G, config.filter, config.period, sampled)
+    resp = _LoopResponse(dp if sampled else plant, rows, config.period, sampled)
+    w, Pg = _grid(resp, plant, dp, sampled, config, omega, n_grid)
+
+    def peaks(want: np.ndarray, vals: np.ndarray, wpk: np.ndarray) -> None:
         peaks_k(
             G, w, Pg, resp.z, resp.p, resp.k, 0.0 if sampled else resp.delay, sampled,
             config.period, dp.m if sampled else 0, config.filter == "output", want, n_refine,
             vals, wpk,
         )  # fmt: skip
+
+    rho = closed_loop_spectral_radius(dp, G, config)
+    return _figures(resp, w, Pg, n, figs, peaks, rho)
+
+
+def analyze_structure_loop(
+    plant: LTIPlant,
+    structure: ControllerStructure,
+    P: np.ndarray,
+    config: LoopPIDConfig,
+    *,
+    sampled: bool = False,
+    omega: np.ndarray | None = None,
+    n_grid: int = 2000,
+    n_refine: int = 12,
+    dplant: DiscretePlant | None = None,
+    figures: Collection[str] | None = None,
+    controller: DiscreteController | None = None,
+) -> LoopAnalysis:
+    """The figures of :func:`analyze_loop` for any controller structure's rows ``P (n, k)``.
+
+    Continuous (default): ``C(jω)`` is the structure's exact
+    :meth:`~pidgym.controllers.structure_base.ControllerStructure.frequency_response` (FOPID's
+    exact ``(jω)^α``, ADRC's and 2-DOF PID's linear feedback part). ``sampled=True``: the
+    feedback response ``C_d(e^{jωh})`` of the discrete realisation (``controller``, default
+    ``structure.discretize(P, config.period)``) — the one the loop simulator runs — times the
+    ZOH plant. Peaks are refined by the same golden-section search as the PID's (in numpy),
+    margins by the same bisection; stability is the spectral radius of the sampled plant
+    closed by the realisation (:func:`pidgym.analysis.stability.realisation_spectral_radius`,
+    eigenvalues). ``config`` gives the control period (its PI/PID fields are not used).
+    """
+    figs = _figure_set(figures)
+    P = structure.check(P)
+    n = P.shape[0]
+    sampled = sampled or plant.is_discrete
+    dp = dplant if dplant is not None else discretize(plant, config.period)
+    dc = controller if controller is not None else structure.discretize(P, config.period)
+    rows = _StructureRows(structure, P, dc, sampled)
+    resp = _LoopResponse(dp if sampled else plant, rows, config.period, sampled)
+    w, Pg = _grid(resp, plant, dp, sampled, config, omega, n_grid)
+
+    def peaks(want: np.ndarray, vals: np.ndarray, wpk: np.ndarray) -> None:
+        _peaks_numpy(resp, n, w, Pg, want, n_refine, vals, wpk)
+
+    ac, bc, cc, dcc = dc.measurement_ss()
+    idle = idle_integrators(ac, bc, cc, dc.integrator)
+    rho = realisation_spectral_radius(dp, ac, bc, cc, dcc, idle)
+    return _figures(resp, w, Pg, n, figs, peaks, rho)
+
+
+def _figure_set(figures: Collection[str] | None) -> set[str]:
+    figs = set(FIGURES if figures is None else figures)
+    if figs - set(FIGURES):
+        raise ConfigError(f"figures must be among {FIGURES}, got {sorted(figs - set(FIGURES))}")
+    return figs
+
+
+def _grid(
+    resp: _LoopResponse,
+    plant: LTIPlant,
+    dp: DiscretePlant,
+    sampled: bool,
+    config: LoopPIDConfig,
+    omega: np.ndarray | None,
+    n_grid: int,
+) -> tuple[np.ndarray, np.ndarray]:
+    if omega is None:
+        return _default_grid(plant, dp, sampled, config, int(n_grid))
+    w = np.ascontiguousarray(omega, dtype=float)
+    return w, np.ascontiguousarray(resp.plant(w))
+
+
+def _figure_values(j: int, c: np.ndarray, lp: np.ndarray) -> np.ndarray:
+    """Figure ``j`` (0 |S|, 1 |T|, 2 |C S|, 3 |S − 1/2|) from ``C`` and ``L = C P``."""
+    sv = 1.0 / (1.0 + lp)
+    return np.abs((sv, lp * sv, c * sv, sv - 0.5)[j])
+
+
+def _peaks_numpy(
+    resp: _LoopResponse,
+    n: int,
+    w: np.ndarray,
+    Pg: np.ndarray,
+    want: np.ndarray,
+    n_refine: int,
+    vals: np.ndarray,
+    wpk: np.ndarray,
+) -> None:
+    """:func:`pidgym.analysis.peaks.peaks_k`'s grid maximum and golden-section refinement,
+    vectorised over the rows, for any controller response."""
+    rows = np.arange(n)
+    c = resp.controller(rows, w[None, :])
+    lp = c * Pg[None, :]
+    ng = w.shape[0]
+    for j in range(4):
+        vals[:, j] = np.nan
+        wpk[:, j] = np.nan
+        if not want[j]:
+            continue
+        f = _figure_values(j, c, lp)
+        f = np.where(np.isnan(f), -np.inf, f)
+        q = np.argmax(f, axis=1)
+        best = f[rows, q]
+        ok = np.isfinite(best) | (best == np.inf)
+        vals[ok, j] = best[ok]
+        wpk[ok, j] = w[q[ok]]
+        ref = ok & (q > 0) & (q < ng - 1) & (n_refine > 0)
+        if not ref.any():
+            continue
+        r = rows[ref]
+        a = np.log(w[q[ref] - 1])
+        b = np.log(w[q[ref] + 1])
+
+        def fig(u: np.ndarray, r: np.ndarray = r, j: int = j) -> np.ndarray:
+            cc, ll = resp.both(r, np.exp(u)[:, None])
+            return _figure_values(j, cc, ll)[:, 0]
+
+        cu = b - GOLDEN * (b - a)
+        du = a + GOLDEN * (b - a)
+        fc, fd = fig(cu), fig(du)
+        for _ in range(n_refine):
+            left = fc > fd
+            b = np.where(left, du, b)
+            a = np.where(left, a, cu)
+            nu = np.where(left, b - GOLDEN * (b - a), a + GOLDEN * (b - a))
+            fn = fig(nu)
+            cu, du = np.where(left, nu, du), np.where(left, cu, nu)
+            fc, fd = np.where(left, fn, fd), np.where(left, fc, fn)
+        for u, fv in ((cu, fc), (du, fd)):
+            better = fv > vals[r, j]
+            vals[r[better], j] = fv[better]
+            wpk[r[better], j] = np.exp(u[better])
+
+
+def _figures(
+    resp: _LoopResponse,
+    w: np.ndarray,
+    Pg: np.ndarray,
+    n: int,
+    figs: set[str],
+    peaks: Callable[[np.ndarray, np.ndarray, np.ndarray], None],
+    rho: np.ndarray,
+) -> LoopAnalysis:
+    """Peaks (``peaks`` fills ``vals, wpk (n, 4)``), margins and reasons of one population."""
+    logw = np.log(w)
+    want = np.array([f in figs for f in ("ms", "mt", "noise_gain", "disk")])
+    vals = np.empty((n, 4))
+    wpk = np.empty((n, 4))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        peaks(want, vals, wpk)
         ms, mt, ng, disk = vals[:, 0], vals[:, 1], vals[:, 2], 1.0 / vals[:, 3]
         ms_w, mt_w = wpk[:, 0], wpk[:, 1]
         empty = np.zeros(0, np.int64)
@@ -275,7 +458,6 @@ def analyze_loop(
             )
             lc = resp.both(rg, wgc[:, None])[1][:, 0]
             pm = np.remainder(np.angle(lc, deg=True), 360.0) - 180.0
-    rho = closed_loop_spectral_radius(dp, G, config)
     stable = rho < 1.0
 
     gm_db = 20.0 * np.log10(np.where(gm > 0, gm, np.nan))

@@ -36,20 +36,60 @@ R_MAX = 1e3
 
 
 def _eig_radius(dplant: DiscretePlant, G: np.ndarray, config: LoopPIDConfig) -> np.ndarray:
-    Ap, Bp, Cp = dplant.augmented()
     Ac, Bc, Cc, Dc = discrete_controller_ss(G, dplant.h, config.filter)
-    n, nz = G.shape[0], Ap.shape[0]
-    A = np.zeros((n, nz + 3, nz + 3))
+    idle = np.zeros(Bc.shape, bool)
+    idle[:, 0] = G[:, 1] == 0.0  # ki = 0: undriven integrator
+    return realisation_spectral_radius(dplant, Ac, Bc, Cc, Dc, idle)
+
+
+def realisation_spectral_radius(
+    dplant: DiscretePlant,
+    Ac: np.ndarray,
+    Bc: np.ndarray,
+    Cc: np.ndarray,
+    Dc: np.ndarray,
+    idle: np.ndarray | None = None,
+) -> np.ndarray:
+    """Spectral radius ``(n,)`` of the sampled plant (with its dead-time buffer) closed by any
+    discrete controllers ``x+ = Ac x + Bc y``, ``u = Cc x + Dc y`` (``(n, nc, nc)``,
+    ``(n, nc)``, ``(n, nc)``, ``(n,)``; e.g. :meth:`pidgym.controllers.structure_base.
+    DiscreteController.measurement_ss`), by eigenvalues.
+
+    ``idle (n, nc)`` marks controller states with ``Ac[i, i] = 1`` that the loop never
+    drives or never sees (an integrator with a zero gain): their mode ``z = 1`` is moved to
+    ``z = 0`` (it stays constant and does not act on the loop).
+    """
+    Ap, Bp, Cp = dplant.augmented()
+    n, nc = Bc.shape
+    nz = Ap.shape[0]
+    A = np.zeros((n, nz + nc, nz + nc))
     A[:, :nz, :nz] = Ap + Dc[:, None, None] * np.outer(Bp, Cp)
     A[:, :nz, nz:] = Bp[None, :, None] * Cc[:, None, :]
     A[:, nz:, :nz] = Bc[:, :, None] * Cp[None, None, :]
     A[:, nz:, nz:] = Ac
-    A[G[:, 1] == 0.0, nz, nz] = 0.0  # ki = 0: undriven integrator, move its mode to z = 0
+    if idle is not None:
+        rows, states = np.nonzero(idle)
+        A[rows, nz + states, nz + states] = 0.0
     ok = np.all(np.isfinite(A), axis=(1, 2))
     rho = np.full(n, np.inf)
     if ok.any():
         rho[ok] = np.abs(np.linalg.eigvals(A[ok])).max(axis=1)
     return rho
+
+
+def idle_integrators(
+    Ac: np.ndarray, Bc: np.ndarray, Cc: np.ndarray, integrator: np.ndarray
+) -> np.ndarray:
+    """``(n, nc)`` mask of the integrator states (``integrator`` flags, ``Ac[i, i] = 1``)
+    that are undriven (zero input and no other state feeding them) or unseen (zero output
+    weight and feeding no other state): the ``idle`` argument of
+    :func:`realisation_spectral_radius`."""
+    nc = Bc.shape[1]
+    off = ~np.eye(nc, dtype=bool)
+    diag = np.diagonal(Ac, axis1=1, axis2=2)
+    undriven = (Bc == 0.0) & ~np.any((Ac != 0.0) & off[None], axis=2)
+    unseen = (Cc == 0.0) & ~np.any((Ac != 0.0) & off[None], axis=1)
+    return (integrator != 0.0) & (diag == 1.0) & (undriven | unseen)
 
 
 @functools.lru_cache(maxsize=256)
