@@ -1,9 +1,9 @@
 """The Åström–Hägglund test batch as problems: ``ah-<family>`` (docs/benchmark_batch.md).
 
-Each registered problem ``ah-<family>`` is a :class:`~pidgym.systems.loop.problem.LoopProblem` on one
-member of a plant family of :mod:`pidgym.systems.loop.ah_batch`: minimise the IAE of the response to
-a unit load step at the plant input under ``Ms <= ms_max`` and closed-loop stability (Deb's
-feasibility rules), for a PI or a PID with a fixed derivative filter.
+Each registered problem ``ah-<family>`` is a :class:`~pidgym.systems.loop.problem.LoopProblem` on
+one member of a plant family of :mod:`pidgym.systems.loop.ah_batch`: minimise the IAE of the
+response to a unit load step at the plant input under ``Ms <= ms_max`` and closed-loop stability
+(Deb's feasibility rules), for a PI or a PID with a fixed derivative filter.
 
 Time scales (all from the member's ultimate period ``Tu``, the period of the phase crossover
 of ``G(jω) e^{-jωL}``, computed exactly; when the phase never reaches -180° — e.g.

@@ -1,8 +1,8 @@
 """One batched evaluation of a :class:`~pidgym.systems.loop.spec.LoopSpec` for a population.
 
-:func:`evaluate_loop` simulates the spec's test(s) (:mod:`pidgym.systems.loop.simulate`) and analyses the
-loop (:mod:`pidgym.analysis.loop_analysis`) for every row of ``X (n, dim)``; :func:`space`
-gives the matching :class:`pidgym.optimizers.SearchSpace`.
+:func:`evaluate_loop` simulates the spec's test(s) (:mod:`pidgym.systems.loop.simulate`) and
+analyses the loop (:mod:`pidgym.analysis.loop_analysis`) for every row of ``X (n, dim)``;
+:func:`space` gives the matching :class:`pidgym.optimizers.SearchSpace`.
 
 **Cost** ``(n,)``: the objective (``iae``/``ise``/``itae`` of the load response, the setpoint
 response, or ``w_load J_load + w_setpoint J_setpoint`` for ``both``). A row whose simulation
@@ -31,9 +31,10 @@ from typing import Any
 
 import numpy as np
 
-from pidgym.analysis.loop_analysis import analyze_loop
+from pidgym.analysis.loop_analysis import LoopAnalysis, analyze_loop, analyze_structure_loop
 from pidgym.analysis.lti import DiscretePlant, LTIPlant, discretize, stack_discrete
-from pidgym.controllers.loop_pid import parallel_gains
+from pidgym.controllers.loop_pid import loop_pid_discrete_controller, parallel_gains
+from pidgym.controllers.structure_base import DiscreteController
 from pidgym.errors import ConfigError, ShapeError
 from pidgym.optimizers import SearchSpace
 from pidgym.systems.loop.ode_plant import linearize
@@ -67,6 +68,70 @@ def needed_figures(spec: LoopSpec) -> tuple[str, ...]:
     need = {"ms": "ms_max" in c, "mt": "mt_max" in c, "noise_gain": "noise_gain_max" in c,
             "margins": margins}  # fmt: skip
     return tuple(k for k, v in need.items() if v)
+
+
+def loop_controller(spec: LoopSpec, X: Any) -> tuple[np.ndarray, DiscreteController]:
+    """The checked parameter rows of ``X (n, dim)`` (columns ``spec.gain_names``) and the
+    discrete realisation the loop runs: the PI/PID's parallel gains ``(n, 4)`` and
+    :func:`~pidgym.controllers.loop_pid.loop_pid_discrete_controller`, or the structure's
+    rows ``(n, k)`` and its ``discretize`` at the control period."""
+    if spec.structure is None:
+        G = parallel_gains(spec.controller, X)
+        return G, loop_pid_discrete_controller(G, spec.controller)
+    P = spec.structure.check(X)
+    return P, spec.structure.discretize(P, spec.controller.period)
+
+
+def analyze(
+    spec: LoopSpec,
+    plant: LTIPlant,
+    rows: np.ndarray,
+    controller: DiscreteController,
+    *,
+    sampled: bool,
+    dplant: DiscretePlant | None = None,
+    figures: Sequence[str] | None = None,
+) -> LoopAnalysis:
+    """The loop's frequency figures for the rows of :func:`loop_controller` on ``plant``:
+    the PI/PID path of :func:`~pidgym.analysis.loop_analysis.analyze_loop`, or
+    :func:`~pidgym.analysis.loop_analysis.analyze_structure_loop` (exact ``C(jω)``
+    continuous, the simulated realisation sampled)."""
+    if spec.structure is None:
+        return analyze_loop(
+            plant, rows, spec.controller, sampled=sampled, dplant=dplant, figures=figures
+        )
+    return analyze_structure_loop(
+        plant, spec.structure, rows, spec.controller, sampled=sampled, dplant=dplant,
+        figures=figures, controller=controller,
+    )  # fmt: skip
+
+
+FIGURE_FIELDS = (
+    "ms",
+    "mt",
+    "noise_gain",
+    "disk_margin",
+    "gain_margin_db",
+    "gm_upper_db",
+    "gm_lower_db",
+    "phase_margin_deg",
+    "crossover_rad_s",
+    "spectral_radius",
+)
+"""The :class:`~pidgym.analysis.loop_analysis.LoopAnalysis` fields a loop evaluation reports."""
+
+
+def sampled_figures(spec: LoopSpec, X: Any, plant: LTIPlant | None = None) -> dict[str, Any]:
+    """The figures of :data:`FIGURE_FIELDS` and ``stable`` of the sampled-data loop (the
+    discrete realisation that is simulated, the ZOH plant with its dead time) for every row
+    of ``X``, each ``(n,)``; ``plant`` defaults to the spec's (or its linearisation)."""
+    if plant is None:
+        plant = spec.plant if spec.model is None else linearize(spec.model)
+    rows, dc = loop_controller(spec, X)
+    a = analyze(spec, plant, rows, dc, sampled=True)
+    out: dict[str, Any] = {f: getattr(a, f) for f in FIGURE_FIELDS}
+    out["stable"] = a.stable
+    return out
 
 
 def _experiments(spec: LoopSpec) -> list[tuple[str, float, float, float]]:
@@ -120,8 +185,9 @@ def evaluate_loop(
     ----------
     spec : LoopSpec
         An LTI loop (``spec.plant``) or a nonlinear one (``spec.model``, an
-        :class:`~pidgym.systems.loop.ode_plant.ODEPlant`: simulated by :mod:`pidgym.systems.loop.ode_simulate` around
-        its operating point ``u0``; the frequency figures use :func:`pidgym.systems.loop.ode_plant.linearize`).
+        :class:`~pidgym.systems.loop.ode_plant.ODEPlant`: simulated by
+        :mod:`pidgym.systems.loop.ode_simulate` around its operating point ``u0``; the
+        frequency figures use :func:`pidgym.systems.loop.ode_plant.linearize`).
     X : array_like, shape (n, dim)
     noise_seeds : array_like of int, shape (n,), optional
         Seeds of the measurement noise per row (required when ``spec.noise > 0``; the same
@@ -147,7 +213,7 @@ def evaluate_loop(
         ``cost (n,)``, ``violations (n, k)``, ``violation_names`` (k,), ``metrics`` (dict of
         ``(n,)`` arrays), ``reasons`` (n,) strings explaining NaN metrics.
     """
-    G = parallel_gains(spec.controller, X)
+    G, dc = loop_controller(spec, X)
     n = G.shape[0]
     h = spec.controller.period
     n_steps = int(round(spec.horizon / h))
@@ -179,8 +245,8 @@ def evaluate_loop(
     for name, r, d, w in exps:
         if model is None:
             res = simulate_loop(
-                stacked, G, spec.controller, spec.horizon, setpoint=r, load=d, noise=noise,
-                pidx=pidx, parallel=parallel, record=record,
+                stacked, None, spec.controller, spec.horizon, setpoint=r, load=d, noise=noise,
+                pidx=pidx, parallel=parallel, record=record, controller=dc,
             )  # fmt: skip
         else:
             res = simulate_ode_loop(
@@ -204,15 +270,14 @@ def evaluate_loop(
     metrics["settling_time_s"] = metrics[f"{main}_settling_time_s"]
     metrics["diverged"] = diverged
 
-    fields = ("ms", "mt", "noise_gain", "disk_margin", "gain_margin_db", "gm_upper_db",
-              "gm_lower_db", "phase_margin_deg", "crossover_rad_s", "spectral_radius")  # fmt: skip
+    fields = FIGURE_FIELDS
     out = {f: np.empty(n) for f in fields}
     figs = None if full else needed_figures(spec)
     stable = np.zeros(n, bool)
     reasons = [""] * n
     for j, (p, dp) in enumerate(zip(uniq, dps, strict=True)):
         rows = np.flatnonzero(pidx == j)
-        a = analyze_loop(p, G[rows], spec.controller, sampled=spec.sampled, dplant=dp, figures=figs)
+        a = analyze(spec, p, G[rows], dc.take(rows), sampled=spec.sampled, dplant=dp, figures=figs)
         for f in fields:
             out[f][rows] = getattr(a, f)
         stable[rows] = a.stable

@@ -1,4 +1,5 @@
-"""Per-row metrics of sampled loop responses (definitions in :mod:`pidgym.systems.loop.simulate`)."""
+"""Per-row metrics of sampled loop responses (definitions in
+:mod:`pidgym.systems.loop.simulate`)."""
 
 from __future__ import annotations
 

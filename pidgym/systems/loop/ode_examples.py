@@ -1,4 +1,5 @@
-"""Example user plants, written the way a user writes :class:`pidgym.systems.loop.ode_plant.ODEPlant`.
+"""Example user plants, written the way a user writes
+:class:`pidgym.systems.loop.ode_plant.ODEPlant`.
 
 :func:`two_tank` — two cascaded tanks with free (Torricelli) outflow; the pump fills the upper
 tank, which drains into the lower one; the output is the lower level. State

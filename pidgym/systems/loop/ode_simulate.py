@@ -1,10 +1,12 @@
-"""Batched closed loop of a user nonlinear plant (:mod:`pidgym.systems.loop.ode_plant`) under a loop PI/PID.
+"""Batched closed loop of a user nonlinear plant (:mod:`pidgym.systems.loop.ode_plant`) under a
+loop PI/PID.
 
-Loop test around the operating point of ``u0`` (:func:`pidgym.systems.loop.ode_plant.operating_point`):
-the controller sees the deviation ``y − y_op`` (plus noise), its output is added to ``u0``,
-and the load step enters at the plant input as for LTI plants; the metrics
-(:mod:`pidgym.systems.loop.simulate`, same definitions) use the deviation. With actuator limits the
-applied input is ``u0 + clip(u_pid)``: the limits are on the deviation.
+Loop test around the operating point of ``u0``
+(:func:`pidgym.systems.loop.ode_plant.operating_point`): the controller sees the deviation
+``y − y_op`` (plus noise), its output is added to ``u0``, and the load step enters at the plant
+input as for LTI plants; the metrics (:mod:`pidgym.systems.loop.simulate`, same definitions) use the
+deviation. With actuator limits the applied input is ``u0 + clip(u_pid)``: the limits are on the
+deviation.
 
 Integration: the input is held over each control period (zero-order hold) and ``substeps``
 classical RK4 steps advance the batch ``x (n, nx)`` with the user's batched ``f``. The loop
@@ -147,8 +149,8 @@ def simulate_ode_loop(
 ) -> LoopSimResult:
     """Simulate a population of loop controllers ``gains (n, 4)`` on a nonlinear plant.
 
-    Parameters as :func:`pidgym.systems.loop.simulate.simulate_loop`; ``u0`` sets the operating point,
-    ``substeps`` the RK4 steps per control period, ``backend`` is ``"auto"`` (numba when it
+    Parameters as :func:`pidgym.systems.loop.simulate.simulate_loop`; ``u0`` sets the operating
+    point, ``substeps`` the RK4 steps per control period, ``backend`` is ``"auto"`` (numba when it
     compiles the user's functions, else numpy), ``"numba"`` or ``"numpy"``;
     :func:`last_backend` tells which one ran.
     """

@@ -1,5 +1,6 @@
 """A user's own loop as a Problem: any LTI plant (transfer function, state space, dead time)
-or nonlinear ODE under a PI/PID, with frequency-domain constraints (docs/loops.md).
+under a PI/PID or any controller structure (FOPID, ADRC, 2-DOF PID, plug-ins), or a nonlinear
+ODE under a PI/PID, with frequency-domain constraints (docs/loops.md).
 
 Built from a :class:`~pidgym.systems.loop.spec.LoopSpec` — a loop spec TOML file
 (``spec="my_loop.toml"``; ``pidgym evaluate/tune/campaign`` take the path in place of a
@@ -23,10 +24,11 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from pidgym.analysis.lti import LTIPlant
 from pidgym.options import Option, OptionSet
 from pidgym.problems.base import CONSTRAINT_OPTIONS, GOAL_OPTIONS, Problem
 from pidgym.problems.batch import EpisodeBatch
-from pidgym.systems.loop.evaluate import PENALTY, evaluate_loop, space
+from pidgym.systems.loop.evaluate import PENALTY, evaluate_loop, sampled_figures, space
 from pidgym.systems.loop.goals import LOOP_GOAL_NAMES, loop_goal_values, loop_model_set
 from pidgym.systems.loop.spec import LoopSpec, load_loop_spec, loop_from_tf
 
@@ -196,7 +198,11 @@ class LoopProblem(Problem):
 
     # ---------------------------------------------------------------- records
     def record(self, X: np.ndarray, batch: EpisodeBatch, i: int, seed: int) -> dict[str, Any]:
-        """Gains, cost, frequency figures (Delta key names), the loop's metrics, violations."""
+        """Gains, cost, frequency figures (Delta key names), the loop's metrics, violations.
+
+        ``frequency`` holds the figures of the analysed loop (continuous with the structure's
+        exact ``C(jω)`` unless the spec says ``sampled``), ``frequency_sampled`` those of the
+        sampled-data loop with the discrete realisation that is simulated."""
 
         def val(key: str) -> Any:
             v = batch.metrics.get(key)
@@ -206,6 +212,12 @@ class LoopProblem(Problem):
         viol = batch.violations[i]
         freq = {k: val(k) for k in FREQUENCY_KEYS}
         freq["stable"] = bool(batch.extra["stable"][i])
+        ctx = batch.extra["contexts"][i] if i < len(batch.extra["contexts"]) else None
+        sam = sampled_figures(
+            self.spec, np.atleast_2d(X)[i : i + 1], ctx if isinstance(ctx, LTIPlant) else None
+        )
+        freq_s = {k: _finite(sam[k][0]) if k in sam else None for k in FREQUENCY_KEYS}
+        freq_s["stable"] = bool(sam["stable"][0])
         metrics = {k: val(k) for k in (*METRIC_KEYS, "ms", "mt")}
         for k in batch.metrics:
             if k.startswith(("load_", "setpoint_")):
@@ -221,6 +233,7 @@ class LoopProblem(Problem):
             "feasible": bool(np.all(viol <= 0)),
             "violations": {n: float(v) for n, v in zip(names, viol, strict=True)},
             "frequency": freq,
+            "frequency_sampled": freq_s,
             "metrics": metrics,
         }
 
@@ -255,10 +268,16 @@ class LoopProblem(Problem):
         }
 
 
+def _finite(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
+
 def loop_problem(plant: Any, **kwargs: Any) -> LoopProblem:
     """A :class:`LoopProblem` from a python-control plant in one call: keywords of
     :func:`~pidgym.systems.loop.spec.loop_from_tf` (``structure="pi", delay=1.0,
-    ms_max=1.4``) and the problem's options (``goals``, ``objectives``, ``model_set``, …)."""
+    ms_max=1.4``; ``structure="fopid"``, ``"adrc"``, ``"pid2dof"`` or a plug-in with
+    ``omega_c``, ``tf``, ``options``) and the problem's options (``goals``, ``objectives``,
+    ``model_set``, …)."""
     problem_options = {k: kwargs.pop(k) for k in list(kwargs) if k in LOOP_OPTIONS}
     prob = LoopProblem.__new__(LoopProblem)
     prob.name = "loop"

@@ -1,4 +1,10 @@
-"""The user-loop specification: a plant, a loop PI/PID, a test, an objective and constraints.
+"""The user-loop specification: a plant, a controller, a test, an objective and constraints.
+
+The controller is the loop PI/PID (``structure = "pi"`` or ``"pid"``,
+:mod:`pidgym.controllers.loop_pid`) or any registered controller structure
+(``"fopid"``, ``"adrc"``, ``"pid2dof"``, ``"pid"``'s siblings and plug-ins,
+:func:`pidgym.controllers.structures.get_structure`), whose default box is scaled to the
+plant (:func:`pidgym.analysis.scale.plant_scale`, crossover ``[controller] omega_c``).
 
 :func:`load_loop_spec` parses the TOML file documented in ``docs/loops.md`` (sections
 ``[plant]``, ``[controller]``, ``[bounds]``, ``[test]``, ``[objective]``, ``[constraints]``)
@@ -9,6 +15,7 @@ Unknown keys and bad values raise a one-line :class:`pidgym.errors.ConfigError` 
 from __future__ import annotations
 
 import importlib
+import inspect
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -18,9 +25,14 @@ from typing import Any
 
 import numpy as np
 
+from pidgym.analysis.loop_analysis import frequency_grid
 from pidgym.analysis.lti import LTIPlant, as_lti_plant
+from pidgym.analysis.scale import plant_scale
+from pidgym.controllers.loop_pid import STRUCTURES as LOOP_PID_STRUCTURES
 from pidgym.controllers.loop_pid import LoopPIDConfig, gain_names
-from pidgym.errors import ConfigError
+from pidgym.controllers.structure_base import ControllerStructure, PlantScale
+from pidgym.controllers.structures import STRUCTURES, available_structures, get_structure
+from pidgym.errors import ConfigError, UnknownNameError
 
 TESTS = ("load-step", "setpoint-step", "both")
 OBJECTIVES = ("iae", "ise", "itae")
@@ -48,7 +60,8 @@ class LoopSpec:
     plant : LTIPlant or None
         The LTI plant (None when ``model`` is a nonlinear plant).
     model : object or None
-        A nonlinear plant (:class:`pidgym.systems.loop.ode_plant.ODEPlant`-like: ``f``, ``h``, ``x0``, ``p``).
+        A nonlinear plant (:class:`pidgym.systems.loop.ode_plant.ODEPlant`-like: ``f``,
+        ``h``, ``x0``, ``p``).
     controller : LoopPIDConfig
     bounds : dict of str to (float, float)
         Search range per gain name (:func:`pidgym.controllers.loop_pid.gain_names`).
@@ -69,6 +82,12 @@ class LoopSpec:
         Any of :data:`CONSTRAINTS` (read-only mappings here and in ``bounds``, ``log``).
     sampled : bool
         Analyse the sampled-data loop instead of the continuous one.
+    structure : ControllerStructure or None
+        The controller structure (:func:`loop_structure`); ``None`` for the loop PI/PID of
+        ``controller``. With a structure, ``controller`` carries the control period and the
+        actuator limits only.
+    scale : PlantScale or None
+        The plant scale of the structure's default box (None for the PI/PID).
     """
 
     plant: LTIPlant | None
@@ -84,6 +103,8 @@ class LoopSpec:
     bounds: Mapping[str, tuple[float, float]] = field(default_factory=dict)
     log: Mapping[str, bool] = field(default_factory=dict)
     model: Any = None
+    structure: ControllerStructure | None = None
+    scale: PlantScale | None = None
 
     def __post_init__(self) -> None:
         _choice("test.kind", self.test, TESTS)
@@ -104,14 +125,26 @@ class LoopSpec:
             raise ConfigError("constraints.overshoot_max needs test.kind 'setpoint-step' or 'both'")
         if (self.plant is None) == (self.model is None):
             raise ConfigError("plant: give exactly one of an LTI plant or a nonlinear model")
-        names = gain_names(self.controller)
-        b = {k: DEFAULT_BOUNDS for k in names}
-        for k, v in self.bounds.items():
-            if k not in names:
-                raise ConfigError(f"bounds.{k}: not a gain of this controller; gains are {names}")
-            lo, hi = _pair(f"bounds.{k}", v)
-            b[k] = (lo, hi)
-        lg = {k: b[k][0] > 0 for k in names}
+        names = self.gain_names
+        user = {k: _pair(f"bounds.{k}", v) for k, v in self.bounds.items()}
+        if self.structure is not None:
+            if self.model is not None:
+                raise ConfigError(
+                    f"controller.structure {self.structure.name!r} runs on LTI plants; a "
+                    "nonlinear plant.model takes structure 'pi' or 'pid'"
+                )
+            b = self.structure.box(self.scale, user)
+            by_name = {p.name: p for p in self.structure.parameters}
+            lg = {k: by_name[k].log and b[k][0] > 0 for k in names}
+        else:
+            b = {k: DEFAULT_BOUNDS for k in names}
+            for k, v in user.items():
+                if k not in names:
+                    raise ConfigError(
+                        f"bounds.{k}: not a gain of this controller; gains are {names}"
+                    )
+                b[k] = v
+            lg = {k: b[k][0] > 0 for k in names}
         for k, v in self.log.items():
             if k not in names:
                 raise ConfigError(f"log.{k}: not a gain of this controller; gains are {names}")
@@ -123,7 +156,14 @@ class LoopSpec:
     @property
     def gain_names(self) -> tuple[str, ...]:
         """Names of the decision variables, in column order."""
+        if self.structure is not None:
+            return self.structure.names
         return gain_names(self.controller)
+
+    @property
+    def structure_name(self) -> str:
+        """The controller's name: the structure's, or ``"pi"``/``"pid"``."""
+        return self.structure.name if self.structure is not None else self.controller.structure
 
     _READ_ONLY = ("bounds", "log", "constraints")
 
@@ -194,19 +234,26 @@ def _plant(table: dict[str, Any], period: float) -> tuple[LTIPlant | None, Any]:
     raise ConfigError("plant: give num and den, or A, B, C, D, or model = 'module:attribute'")
 
 
+PID_KEYS = ("structure", "form", "filter", "tf", "period", "b", "c", "u_min", "u_max")
+STRUCTURE_KEYS = ("structure", "period", "u_min", "u_max", "omega_c", "tf", "options")
+"""``[controller]`` keys of the loop PI/PID and of a registered structure."""
+
+
 def _controller(table: dict[str, Any]) -> LoopPIDConfig:
-    keys = ("structure", "form", "filter", "tf", "period", "b", "c", "u_min", "u_max")
-    _check_keys("controller", table, keys)
     if "period" not in table:
         raise ConfigError("controller.period (control period, s) is required")
     structure = table.get("structure", "pi")
+    kw = {k: _number(f"controller.{k}", table[k]) for k in ("period", "b", "c", "u_min", "u_max")
+          if k in table}  # fmt: skip
+    if structure not in LOOP_PID_STRUCTURES:
+        _check_keys("controller", table, STRUCTURE_KEYS)
+        return LoopPIDConfig(**{k: v for k, v in kw.items() if k not in ("b", "c")})
+    _check_keys("controller", table, PID_KEYS)
     tf: float | None = 0.0
     if structure == "pid":
         if "tf" not in table:
             raise ConfigError("controller.tf is required for structure 'pid' (seconds or 'free')")
         tf = None if table["tf"] == "free" else _number("controller.tf", table["tf"])
-    kw = {k: _number(f"controller.{k}", table[k]) for k in ("period", "b", "c", "u_min", "u_max")
-          if k in table}  # fmt: skip
     return LoopPIDConfig(
         structure=structure,
         form=table.get("form", "parallel"),
@@ -216,14 +263,76 @@ def _controller(table: dict[str, Any]) -> LoopPIDConfig:
     )
 
 
+def loop_structure(
+    name: str,
+    plant: LTIPlant,
+    period: float,
+    omega_c: float | None = None,
+    tf: float | str | None = None,
+    options: Mapping[str, Any] | None = None,
+) -> tuple[ControllerStructure, PlantScale]:
+    """A registered structure set up for ``plant`` and its plant scale.
+
+    The scale is :func:`pidgym.analysis.scale.plant_scale` of the plant (crossover
+    ``omega_c`` when given, default from the plant). A structure whose constructor takes
+    ``omega_c`` (FOPID: the centre of its Oustaloup band) gets the scale's crossover; one that
+    takes ``tf`` (FOPID, 2-DOF PID: the output filter) gets ``tf``, default
+    ``0.1/ω_c`` s (a filter a decade above the crossover). ``options`` go to the
+    constructor as they are (e.g. ``order``, ``method``, ``reference_rate``).
+
+    Raises
+    ------
+    ConfigError
+        An unknown structure (lists the valid names), or a bad option.
+    """
+    valid = (*LOOP_PID_STRUCTURES, *(s for s in available_structures() if s != "pid"))
+    if name in LOOP_PID_STRUCTURES:
+        raise ConfigError(f"structure {name!r} is the loop PI/PID: use LoopPIDConfig")
+    try:
+        cls = STRUCTURES.get(name)
+    except UnknownNameError:
+        raise ConfigError(
+            f"controller.structure {name!r} is not a structure for loops; valid: {', '.join(valid)}"
+        ) from None
+    grid = frequency_grid(plant, LoopPIDConfig(period=period), False)
+    scale = plant_scale(plant.frequency_response, grid, period, omega_c)
+    opts = dict(options or {})
+    params = inspect.signature(cls).parameters
+    if "omega_c" in params:
+        opts.setdefault("omega_c", scale.crossover)
+    if "tf" in params:
+        opts.setdefault("tf", 0.1 / scale.crossover if tf is None else tf)
+    elif tf is not None:
+        raise ConfigError(f"controller.tf: structure {name!r} has no output filter option")
+    return get_structure(name, **opts), scale
+
+
 def parse_loop_spec(data: dict[str, Any]) -> LoopSpec:
     """Validate a parsed TOML document (a dict) into a :class:`LoopSpec`."""
     _check_keys("", data, ("plant", "controller", "bounds", "test", "objective", "constraints"))
     for sec in ("plant", "controller"):
         if sec not in data:
             raise ConfigError(f"section [{sec}] is required")
-    ctrl = _controller(dict(data["controller"]))
+    ctab = dict(data["controller"])
+    ctrl = _controller(ctab)
     plant, model = _plant(dict(data["plant"]), ctrl.period)
+    structure, scale = None, None
+    if ctab.get("structure", "pi") not in LOOP_PID_STRUCTURES:
+        if plant is None:
+            raise ConfigError(
+                f"controller.structure {ctab['structure']!r} runs on LTI plants; a nonlinear "
+                "plant.model takes structure 'pi' or 'pid'"
+            )
+        opts = ctab.get("options", {})
+        if not isinstance(opts, dict):
+            raise ConfigError(f"controller.options must be a table, got {opts!r}")
+        omega_c = ctab.get("omega_c")
+        tf = ctab.get("tf")
+        structure, scale = loop_structure(
+            ctab["structure"], plant, ctrl.period,
+            None if omega_c is None else _number("controller.omega_c", omega_c),
+            tf if tf in (None, "free") else _number("controller.tf", tf), opts,
+        )  # fmt: skip
     test = dict(data.get("test", {}))
     _check_keys("test", test, ("kind", "horizon", "noise", "load_amplitude", "setpoint_amplitude"))
     obj = dict(data.get("objective", {}))
@@ -253,6 +362,8 @@ def parse_loop_spec(data: dict[str, Any]) -> LoopSpec:
         constraints={k: _number(f"constraints.{k}", v) for k, v in cons.items()},
         sampled=sampled,
         bounds=bounds,
+        structure=structure,
+        scale=scale,
     )
 
 
@@ -287,22 +398,35 @@ def loop_from_tf(
     weights: tuple[float, float] = (1.0, 1.0),
     bounds: dict[str, tuple[float, float]] | None = None,
     sampled: bool = False,
+    omega_c: float | None = None,
+    options: Mapping[str, Any] | None = None,
     **constraints: float,
 ) -> LoopSpec:
     """Build a :class:`LoopSpec` from a python-control plant in one call.
 
     ``plant`` is anything :func:`pidgym.analysis.lti.as_lti_plant` takes; ``tf`` is the filter
     time constant in s or ``"free"`` (required for ``pid``); ``constraints`` are any of
-    :data:`CONSTRAINTS` (e.g. ``ms_max=1.4``).
+    :data:`CONSTRAINTS` (e.g. ``ms_max=1.4``). Any other ``structure`` than ``"pi"``/``"pid"``
+    is a registered structure (:func:`loop_structure`: ``omega_c``, ``tf`` and ``options``
+    configure it; ``form``, ``filter``, ``b``, ``c`` are the PI/PID's).
 
-    Example: ``loop_from_tf(G, structure="pi", delay=1.0, period=0.01, horizon=40, ms_max=1.4)``.
+    Example: ``loop_from_tf(G, structure="pi", delay=1.0, period=0.01, horizon=40, ms_max=1.4)``
+    or ``loop_from_tf(G, structure="fopid", delay=1.0, ms_max=1.4)``.
     """
-    if structure == "pid" and tf is None:
-        raise ConfigError("tf is required for structure 'pid' (seconds or 'free')")
-    tf_v = None if tf == "free" else (0.0 if tf is None else float(tf))
-    ctrl = LoopPIDConfig(structure, form, filter, tf_v, float(period), b, c, u_min, u_max)
+    lti = as_lti_plant(plant, delay, period)
+    st, scale = None, None
+    if structure in LOOP_PID_STRUCTURES:
+        if structure == "pid" and tf is None:
+            raise ConfigError("tf is required for structure 'pid' (seconds or 'free')")
+        if omega_c is not None or options:
+            raise ConfigError("omega_c and options configure a structure, not the loop PI/PID")
+        tf_v = None if tf == "free" else (0.0 if tf is None else float(tf))
+        ctrl = LoopPIDConfig(structure, form, filter, tf_v, float(period), b, c, u_min, u_max)
+    else:
+        st, scale = loop_structure(structure, lti, float(period), omega_c, tf, options)
+        ctrl = LoopPIDConfig(period=float(period), u_min=u_min, u_max=u_max)
     return LoopSpec(
-        plant=as_lti_plant(plant, delay, period),
+        plant=lti,
         controller=ctrl,
         test=test,
         horizon=float(horizon),
@@ -313,4 +437,6 @@ def loop_from_tf(
         constraints={k: float(v) for k, v in constraints.items()},
         sampled=sampled,
         bounds=dict(bounds or {}),
+        structure=st,
+        scale=scale,
     )
