@@ -300,11 +300,71 @@ def test_bad_input_is_one_line() -> None:
     assert "lam" in one_line(e) and "(0, 2)" in one_line(e)
 
 
-def test_a_short_tuning_run_finds_a_feasible_fopid() -> None:
+def test_a_short_fopid_run_beats_the_best_pi() -> None:
+    """600 evaluations of FOPID beat the PI optimum (IAE 5.32 at Ms 1.40, psode with 1500
+    evaluations on the same problem) under the same Ms <= 1.4 constraint."""
     from pidgym.optimizers import minimize
 
     p = loop_problem(FOURTH, structure="fopid", period=0.01, horizon=40.0, ms_max=1.4)
-    res = minimize(p.make_fitness(0), p.space, "de", budget=300, seed=1)
+    res = minimize(p.make_fitness(0), p.space, "psode", budget=600, seed=1)
     r = p.evaluate(np.atleast_2d(res.best_x), [p.default_context()], [0])
     assert r.metrics["ms"][0] <= 1.4 + 1e-9
-    assert r.cost[0] < 10.0  # a stable, integrating controller (PI optimum ~2.6, AH 2006)
+    assert r.extra["stable"][0]
+    assert r.cost[0] < 5.32
+
+
+# ------------------------------------------------------------------ export round trip
+EXPORT_CASES = {
+    "fopid": ({}, [0.45, 0.3, 0.9, 0.4, 1.1]),
+    "adrc": ({}, [1.0, 0.3, 1.0]),
+    "pid2dof": ({}, [0.8, 0.4, 0.5, 0.5, 0.2]),
+    "pid": ({"tf": 0.1, "filter": "derivative"}, [0.8, 0.4, 0.5]),
+    "pi": ({}, [0.45, 0.2]),
+}
+
+
+@pytest.mark.parametrize("name", list(EXPORT_CASES))
+def test_exported_python_reproduces_the_simulated_control(name: str, tmp_path) -> None:
+    """best.json of a loop -> controller_from_best -> generated Python module, driven with the
+    simulated measurements, gives the simulated control sequence (setpoint test)."""
+    import importlib.util
+    import sys
+
+    from pidgym.controllers.export.api import controller_from_best, export_controller
+    from pidgym.systems.loop.evaluate import evaluate_loop
+
+    opts, row = EXPORT_CASES[name]
+    p = loop_problem(FOURTH, structure=name, delay=0.155, period=H, horizon=10.0,
+                     test="setpoint-step", **opts)  # fmt: skip
+    X = np.array([row])
+    rec = p.record(X, p.evaluate(X, [p.default_context()], [0]), 0, 0)
+    best = {"plant": "loop", "best_gains": rec["gains"], "evaluate": rec, "run_id": "t/0"}
+    ctrl = controller_from_best(best, name=f"loop_{name}")
+    (path,) = export_controller(ctrl, "python", tmp_path)
+    spec = importlib.util.spec_from_file_location(f"_export_loop_{name}", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    c = mod.Controller()
+    sim = evaluate_loop(p.spec, X, record=True)["series"]["setpoint"]
+    y, u = sim["y"][0], sim["u"][0]
+    cols = ctrl.source["inputs"]
+    out = []
+    for k in range(y.size - 1):
+        v = {"e": 1.0 - y[k], "r": 1.0, "r_dot": 0.0, "y": y[k]}
+        (uk,) = c.step([v[n] for n in cols])
+        if ctrl.has_feedback:
+            c.feedback([uk])
+        out.append(uk)
+    np.testing.assert_allclose(out, u[:-1], rtol=1e-10, atol=1e-13)
+    assert (name == "adrc") == ctrl.has_feedback
+
+
+def test_loop_export_with_limits_is_refused() -> None:
+    from pidgym.controllers.export.api import controller_from_best
+
+    p = loop_problem(FOURTH, structure="fopid", u_min=-1.0, u_max=1.0)
+    X = np.array([[0.45, 0.3, 0.9, 0.4, 1.1]])
+    rec = p.record(X, p.evaluate(X, [p.default_context()], [0]), 0, 0)
+    with pytest.raises(ConfigError, match="actuator limits"):
+        controller_from_best({"plant": "loop", "best_gains": rec["gains"], "evaluate": rec})

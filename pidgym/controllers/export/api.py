@@ -1,10 +1,11 @@
 """Entry points: write a controller in a named format, or rebuild one from a ``best.json``.
 
 ``export_controller(ctrl, fmt, out_dir)`` dispatches to the writers (:data:`FORMATS`);
-``controller_from_best(record)`` rebuilds the discrete Delta controller (the PID of eq. 22 or
-any controller structure: ``fopid``, ``pid2dof``, ``adrc``, plug-ins) from a ``pidgym tune``
-record (the ``best.json`` of :mod:`pidgym.tuning.runner`, read here as plain data) and
-``export_best(record, fmt, out_dir)`` does both.
+``controller_from_best(record)`` rebuilds the discrete Delta controller (the PID of eq. 22 or any
+controller structure: ``fopid``, ``pid2dof``, ``adrc``, plug-ins), or a user loop's
+(:func:`loop_controller_from_record`), from a ``pidgym tune`` record (the ``best.json`` of
+:mod:`pidgym.tuning.runner`, read here as plain data) and ``export_best(record, fmt, out_dir)`` does
+both.
 """
 
 from __future__ import annotations
@@ -15,13 +16,22 @@ from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from pidgym.controllers.export.c import write_c
 from pidgym.controllers.export.jsonspec import write_json
 from pidgym.controllers.export.model import DiscreteController
 from pidgym.controllers.export.python import write_python
 from pidgym.controllers.export.ros2 import write_ros2
-from pidgym.controllers.export.structure_ir import structure_controller
+from pidgym.controllers.export.structure_ir import realisation_controller, structure_controller
+from pidgym.controllers.loop_pid import (
+    LoopPIDConfig,
+    gain_names,
+    loop_pid_discrete_controller,
+    parallel_gains,
+)
 from pidgym.controllers.pid import DEFAULT_METHOD, PIDGains
+from pidgym.controllers.structures import get_structure
 from pidgym.errors import ConfigError
 
 __all__ = [
@@ -30,6 +40,7 @@ __all__ = [
     "controller_from_best",
     "export_best",
     "export_controller",
+    "loop_controller_from_record",
     "record_structure",
 ]
 
@@ -145,15 +156,20 @@ def controller_from_best(
         A record of another plant, gains missing/not numbers, an unknown structure.
     """
     rec = _load(best_json)
-    plant = rec.get("plant", "delta")
-    if plant != "delta":
-        raise ConfigError(
-            f"best_json: plant {plant!r} cannot be exported yet; only Delta PID records "
-            "(problems delta-*) are supported"
-        )
     g = rec.get("best_gains")
     if not isinstance(g, Mapping):
         raise ConfigError("best_json has no 'best_gains' mapping; is it a pidgym tune best.json?")
+    loop = (rec.get("evaluate") or {}).get("controller")
+    if isinstance(loop, Mapping) and "period" in loop:
+        if ts is not None or method is not None:
+            raise ConfigError("ts and method: a loop record's controller is fixed by its spec")
+        return loop_controller_from_record(rec, name=name)
+    plant = rec.get("plant", "delta")
+    if plant != "delta":
+        raise ConfigError(
+            f"best_json: plant {plant!r} cannot be exported yet; Delta records (problems "
+            "delta-*) and user-loop records (with evaluate.controller) are supported"
+        )
     structure, opts = record_structure(rec)
     sc = (rec.get("evaluate") or {}).get("scenario") or {}
     ts_ = float(ts if ts is not None else sc.get("ts_s", DEFAULT_TS))
@@ -200,8 +216,6 @@ def _structure_from_best(
     name: str | None,
 ) -> DiscreteController:
     """:func:`controller_from_best` for a controller structure."""
-    from pidgym.controllers.structures import get_structure
-
     if method is not None:
         raise ConfigError(f"method: structure {structure!r} takes its discretisation from its "
                           "'method' controller option, not from --method")  # fmt: skip
@@ -227,6 +241,86 @@ def _structure_from_best(
     d["notes"] = [*d["notes"], f"Tuned by pidgym run {run} (cost {rec.get('best_cost')!r})."]
     d["source"] = {**d["source"], "run_id": run}
     return DiscreteController.from_dict(d)
+
+
+LOOP_INPUT_NAMES: dict[str, str] = {
+    "e": "e: control error r - y (output units)",
+    "r": "r: setpoint (output units)",
+    "r_dot": "r_dot: setpoint rate (output units/s)",
+    "y": "y: measured plant output (output units)",
+}
+"""Description of each structure input on a user loop."""
+
+
+def loop_controller_from_record(
+    rec: Mapping[str, Any], *, name: str | None = None
+) -> DiscreteController:
+    """The discrete controller a user-loop record was simulated with, from its
+    ``evaluate.controller`` (:meth:`pidgym.systems.loop.problem.LoopProblem.
+    controller_record`) and ``best_gains``: the structure's ``discretize`` at the loop's
+    period, or the loop PI/PID's digital law (:func:`pidgym.controllers.loop_pid.
+    loop_pid_discrete_controller`) — the same matrices the loop simulator runs. One channel;
+    the command feedback (ADRC's observer) is the applied plant input ``u``.
+
+    Raises
+    ------
+    ConfigError
+        Missing gains, an unknown structure, or actuator limits: the loop's conditional
+        integration holds the integrator at the sample that saturates, which the exported
+        anti-windup (held on the next step) does not reproduce.
+    """
+    c = dict(rec["evaluate"]["controller"])
+    g = rec["best_gains"]
+    if c.get("u_min") is not None or c.get("u_max") is not None:
+        raise ConfigError(
+            "best_json: a loop with actuator limits cannot be exported (its same-sample "
+            "conditional integration is not the exported next-step rule); tune without "
+            "u_min/u_max to export"
+        )
+    period = float(c["period"])
+    structure = str(c["structure"])
+    if structure in ("pi", "pid"):
+        cfg = LoopPIDConfig(structure, c["form"], c["filter"], c["tf"], period, c["b"], c["c"])
+        names = gain_names(cfg)
+        missing = [n for n in names if n not in g]
+        if missing:
+            raise ConfigError(f"best_json: best_gains lacks {missing} (expected {list(names)})")
+        G = parallel_gains(cfg, np.array([[_number(g, n) for n in names]]))
+        dc = loop_pid_discrete_controller(G, cfg)
+        params = {n: _number(g, n) for n in names}
+        options = {k: c[k] for k in ("form", "filter", "tf", "b", "c")}
+    else:
+        opts = dict(c.get("options") or {})
+        if opts.get("band") is not None:
+            opts["band"] = tuple(opts["band"])
+        st = get_structure(structure, **opts)
+        missing = [n for n in st.names if n not in g]
+        if missing:
+            raise ConfigError(f"best_json: best_gains lacks {missing} for structure "
+                              f"{structure!r} (expected {list(st.names)})")  # fmt: skip
+        params = {n: _number(g, n) for n in st.names}
+        dc = st.discretize(np.array([[params[n] for n in st.names]]), period)
+        options = opts
+    notes = [f"User loop controller {structure!r} at {period} s, discretisation {dc.method}."]
+    if rec.get("run_id") is not None:
+        notes.append(f"Tuned by pidgym run {rec['run_id']} (cost {rec.get('best_cost')!r}).")
+    return realisation_controller(
+        dc,
+        n_channels=1,
+        limit=math.inf,
+        name=f"pidgym_loop_{structure}" if name is None else name,
+        prune_inputs=True,
+        input_names=LOOP_INPUT_NAMES,
+        output_name="u: plant input (input units)",
+        feedback_name="u: the applied plant input (input units)",
+        notes=tuple(notes),
+        source={
+            "structure": structure,
+            "structure_options": options,
+            "params": params,
+            "run_id": rec.get("run_id"),
+        },  # fmt: skip
+    )
 
 
 def export_best(

@@ -23,9 +23,10 @@ import numpy as np
 from pidgym.controllers.export.antiwindup import AntiWindup
 from pidgym.controllers.export.model import DiscreteController
 from pidgym.controllers.structure_base import INPUTS, ControllerStructure
+from pidgym.controllers.structure_base import DiscreteController as Realisation
 from pidgym.errors import ConfigError, ShapeError
 
-__all__ = ["INPUT_NAMES", "structure_controller"]
+__all__ = ["INPUT_NAMES", "realisation_controller", "structure_controller"]
 
 INPUT_NAMES: dict[str, str] = {
     "e": "e: joint error r - y (rad)",
@@ -145,6 +146,45 @@ def structure_controller(
     if not lim > 0:
         raise ConfigError(f"torque_limit must be > 0 N·m or None, got {torque_limit!r}")
     dc = structure.discretize(row[None, :], ts)
+    p = dict(zip(names, (float(v) for v in row), strict=True))
+    options = {k: v for k, v in vars(structure).items() if not k.startswith("_")}
+    return realisation_controller(
+        dc,
+        n_channels=n_channels,
+        limit=lim,
+        name=name,
+        prune_inputs=prune_inputs,
+        input_names=INPUT_NAMES,
+        output_name="u: outer-loop part of the CTC input, eq. 21 (rad/s^2)",
+        feedback_name=_FEEDBACK_NAME,
+        notes=tuple(_structure_notes(structure, p, float(dc.ts))),
+        source={
+            "structure": structure.name,
+            "structure_options": options,
+            "params": p,
+            "torque_limit_nm": None if torque_limit is None else float(torque_limit),
+        },
+    )
+
+
+def realisation_controller(
+    dc: Realisation,
+    *,
+    n_channels: int,
+    limit: float,
+    name: str,
+    prune_inputs: bool,
+    input_names: Mapping[str, str],
+    output_name: str,
+    feedback_name: str,
+    notes: tuple[str, ...],
+    source: Mapping[str, Any],
+) -> DiscreteController:
+    """Row 0 of a structure realisation (:class:`pidgym.controllers.structure_base.
+    DiscreteController`) as an exportable controller on ``n_channels`` channels, its matrices
+    copied (module docstring for the pruned inputs, ``Bu``, ``init`` and the anti-windup on
+    the external signal limited to ``±limit``). ``input_names`` describes each of
+    :data:`~pidgym.controllers.structure_base.INPUTS`; ``source`` gains ``"inputs"``."""
     ad, bd, bu, cd, dd = (np.asarray(a, dtype=np.float64)[0] for a in (dc.ad, dc.bd, dc.bu,
                                                                         dc.cd, dc.dd))  # fmt: skip
     init = dc.init_matrix[0]
@@ -157,13 +197,11 @@ def structure_controller(
         keep = [INPUTS.index("e")]
     direction = np.array([1.0 if INPUTS[i] == "e" else 0.0 for i in keep])
     aw = (
-        AntiWindup("conditional", integ, "external", -lim, lim, direction, 0.0)
+        AntiWindup("conditional", integ, "external", -limit, limit, direction, 0.0)
         if integ
         else AntiWindup()
     )
     nch = int(n_channels)
-    p = dict(zip(names, (float(v) for v in row), strict=True))
-    options = {k: v for k, v in vars(structure).items() if not k.startswith("_")}
     return DiscreteController(
         ad=np.broadcast_to(ad, (nch, *ad.shape)),
         bd=np.broadcast_to(bd[:, keep], (nch, ad.shape[0], len(keep))),
@@ -174,17 +212,11 @@ def structure_controller(
         anti_windup=aw,
         bu=bu,
         x_init=init[:, keep],
-        feedback_name=_FEEDBACK_NAME,
+        feedback_name=feedback_name,
         name=name,
-        input_names=tuple(INPUT_NAMES[INPUTS[i]] for i in keep),
+        input_names=tuple(input_names[INPUTS[i]] for i in keep),
         state_names=(),
-        output_name="u: outer-loop part of the CTC input, eq. 21 (rad/s^2)",
-        notes=tuple(_structure_notes(structure, p, float(dc.ts))),
-        source={
-            "structure": structure.name,
-            "structure_options": options,
-            "params": p,
-            "inputs": [INPUTS[i] for i in keep],
-            "torque_limit_nm": None if torque_limit is None else float(torque_limit),
-        },
+        output_name=output_name,
+        notes=notes,
+        source={**source, "inputs": [INPUTS[i] for i in keep]},
     )

@@ -232,10 +232,27 @@ class LoopProblem(Problem):
             "diverged": bool(batch.diverged[i]),
             "feasible": bool(np.all(viol <= 0)),
             "violations": {n: float(v) for n, v in zip(names, viol, strict=True)},
+            "controller": self.controller_record(),
             "frequency": freq,
             "frequency_sampled": freq_s,
             "metrics": metrics,
         }
+
+    def controller_record(self) -> dict[str, Any]:
+        """What rebuilds the simulated controller from a record's gains (``pidgym export``):
+        ``structure``, ``period`` (s), ``u_min``/``u_max`` (None for no limit), and the
+        structure's ``options`` (its public attributes) or the PI/PID's ``form``,
+        ``filter``, ``tf`` (None: a gain column), ``b``, ``c``."""
+        c = self.spec.controller
+        out: dict[str, Any] = {"structure": self.spec.structure_name, "period": c.period}
+        out.update({k: (None if np.isinf(v) else float(v))
+                    for k, v in (("u_min", c.u_min), ("u_max", c.u_max))})  # fmt: skip
+        if self.spec.structure is None:
+            out.update(form=c.form, filter=c.filter, tf=c.tf, b=c.b, c=c.c)
+        else:
+            st = self.spec.structure
+            out["options"] = {k: v for k, v in vars(st).items() if not k.startswith("_")}
+        return out
 
     def record_summary(self, record: Mapping[str, Any]) -> list[tuple[str, Any]]:
         if not record:
