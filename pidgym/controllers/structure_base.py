@@ -376,7 +376,8 @@ class ControllerStructure(ABC):
             unscaled box (``lower``, ``upper`` of every parameter).
         bounds : mapping of str to (float, float), optional
             Bounds that replace the default of the named parameters; checked by
-            :meth:`check_bounds`.
+            :meth:`check_bounds`. A log-scaled parameter given a lower bound <= 0 is searched
+            on a linear scale.
         """
         from pidgym.optimizers.space import SearchSpace
 
@@ -384,7 +385,8 @@ class ControllerStructure(ABC):
         ps = self.parameters
         lo = [box[p.name][0] for p in ps]
         hi = [box[p.name][1] for p in ps]
-        log = [p.log and box[p.name][0] > 0 for p in ps]
+        user = bounds or {}
+        log = [p.log and (p.name not in user or box[p.name][0] > 0) for p in ps]
         return SearchSpace(lo, hi, [p.name for p in ps], log)
 
     def box(
