@@ -87,7 +87,7 @@ class Parameter:
     unit : str
         Physical unit (e.g. ``"1/s^2"``, ``"s"``, ``"rad/s"``, ``"-"``).
     lower, upper : float
-        Default search bounds without a plant scale (the Delta's box).
+        Default search bounds without a plant scale.
     log : bool
         Log scaling in the search space (needs ``lower > 0``).
     doc : str
@@ -132,7 +132,7 @@ class Parameter:
 
 
 PID_BOUNDS: dict[str, tuple[float, float, str]] = {
-    # name: (lower, upper, unit) of the unscaled (Delta) box
+    # name: (lower, upper, unit) of the unscaled box
     "kp": (1.0, 1e4, "1/s^2"),
     "ti": (1e-2, 2e3, "s"),
     "td": (1e-4, 1.0, "s"),
@@ -158,8 +158,8 @@ time one to 1000 below ``1/ω_c``)."""
 
 
 def pid_parameter(name: str, unit: str | None = None, doc: str = "") -> Parameter:
-    """The PID-family parameter ``name`` (``kp, ti, td, ki, kd, tf``): the Delta's box
-    without a plant scale, :data:`PID_ON_PLANT`'s on one."""
+    """The PID-family parameter ``name`` (``kp, ti, td, ki, kd, tf``): the box of
+    :data:`PID_BOUNDS` without a plant scale, :data:`PID_ON_PLANT`'s on one."""
     rel, gp, fp, dom, op = PID_ON_PLANT[name]
     lo, hi, u = PID_BOUNDS[name]
     return Parameter(name, unit or u, lo, hi, True, doc, rel, gp, fp, dom, op)

@@ -53,9 +53,12 @@ from pidgym.errors import ConfigError, ShapeError
 from pidgym.jit import is_compiled, kernel, parallel_kernel, prange
 from pidgym.systems.loop.metrics import METRIC_NAMES, N_METRICS, series_metrics_k
 
-BLOCK = 8
+BLOCK = 32
 """Rows simulated together: time outer, rows innermost (contiguous, so the compiler can
-vectorise the row loops and independent rows overlap in the CPU)."""
+vectorise the row loops and independent rows overlap in the CPU). 32 rows amortise the
+controller law's many short row loops: at N = 200 PI/PID rows the law costs the same time per
+row as the former PI/PID step with 8 rows (measured in one run, 1.07 ms per 6000-sample row
+each); the rows' numbers do not depend on the block size."""
 
 
 @kernel
@@ -156,6 +159,25 @@ def _simulate_block(
                 kinit[a, j, q] = init[r, a, j]
         for j in range(4):
             kd[j, q] = dd[r, j]
+    # entries that are zero in every row of the block are skipped (adding an exact zero
+    # product changes nothing, so the sums are those of the full law)
+    nz_a = np.zeros((nc, nc), np.bool_)
+    nz_b = np.zeros((nc, 4), np.bool_)
+    nz_bu = np.zeros(nc, np.bool_)
+    nz_c = np.zeros(nc, np.bool_)
+    nz_d = np.zeros(4, np.bool_)
+    nz_int = np.zeros(nc, np.bool_)
+    for q in range(nb):
+        for a in range(nc):
+            nz_bu[a] |= kbu[a, q] != 0.0
+            nz_c[a] |= kc[a, q] != 0.0
+            nz_int[a] |= kint[a, q] != 0.0
+            for j in range(nc):
+                nz_a[a, j] |= ka[a, j, q] != 0.0
+            for j in range(4):
+                nz_b[a, j] |= kb[a, j, q] != 0.0
+        for j in range(4):
+            nz_d[j] |= kd[j, q] != 0.0
     n_alive = nb
     base = 0  # k mod M
     rd = 0.0  # reference rate: steps at t = 0, constant after
@@ -203,15 +225,23 @@ def _simulate_block(
         for q in range(nb):
             uk[q] = 0.0
         for a in range(nc):
+            if nz_c[a]:
+                for q in range(nb):
+                    uk[q] += kc[a, q] * xc[a, q]
+        if nz_d[0]:
             for q in range(nb):
-                uk[q] += kc[a, q] * xc[a, q]
+                uk[q] += kd[0, q] * ev[q]
+        if nz_d[1]:
+            for q in range(nb):
+                uk[q] += kd[1, q] * r_amp
+        if nz_d[2]:
+            for q in range(nb):
+                uk[q] += kd[2, q] * rd
+        if nz_d[3]:
+            for q in range(nb):
+                uk[q] += kd[3, q] * ym[q]
         for q in range(nb):
-            u = uk[q] + kd[0, q] * ev[q]
-            u += kd[1, q] * r_amp
-            u += kd[2, q] * rd
-            u += kd[3, q] * ym[q]
-            if not alive[q]:
-                u = 0.0
+            u = uk[q] if alive[q] else 0.0
             uk[q] = u
             ua[q] = min(max(u, u_min), u_max)
             hold[q] = (u > u_max and ev[q] > 0.0) or (u < u_min and ev[q] < 0.0)
@@ -219,16 +249,32 @@ def _simulate_block(
             buf[base, q] = ua[q] + d_amp
         for a in range(nc):
             for q in range(nb):
-                acc = kb[a, 0, q] * ev[q] + kb[a, 1, q] * r_amp
-                acc += kb[a, 2, q] * rd
-                acc += kb[a, 3, q] * ym[q]
-                acc += kbu[a, q] * ua[q]
-                xcn[a, q] = acc
-            for j in range(nc):
+                xcn[a, q] = 0.0
+            if nz_b[a, 0]:
                 for q in range(nb):
-                    xcn[a, q] += ka[a, j, q] * xc[j, q]
+                    xcn[a, q] += kb[a, 0, q] * ev[q]
+            if nz_b[a, 1]:
+                for q in range(nb):
+                    xcn[a, q] += kb[a, 1, q] * r_amp
+            if nz_b[a, 2]:
+                for q in range(nb):
+                    xcn[a, q] += kb[a, 2, q] * rd
+            if nz_b[a, 3]:
+                for q in range(nb):
+                    xcn[a, q] += kb[a, 3, q] * ym[q]
+            if nz_bu[a]:
+                for q in range(nb):
+                    xcn[a, q] += kbu[a, q] * ua[q]
+            for j in range(nc):
+                if nz_a[a, j]:
+                    for q in range(nb):
+                        xcn[a, q] += ka[a, j, q] * xc[j, q]
+            if nz_int[a]:
+                for q in range(nb):
+                    if hold[q] and kint[a, q] != 0.0:
+                        xcn[a, q] = xc[a, q]
             for q in range(nb):
-                if (hold[q] and kint[a, q] != 0.0) or not alive[q]:
+                if not alive[q]:
                     xcn[a, q] = xc[a, q]
         xc, xcn = xcn, xc
         for q in range(nb):
