@@ -20,7 +20,13 @@ from pidgym.controllers.loop_pid import (
     loop_pid_discrete_controller,
     loop_pid_step,
 )
-from pidgym.controllers.structure_base import INPUTS, PlantScale
+from pidgym.controllers.structure_base import (
+    INPUTS,
+    ControllerStructure,
+    Parameter,
+    PlantScale,
+)
+from pidgym.controllers.structure_base import DiscreteController as StructureRealisation
 from pidgym.controllers.structures import get_structure
 from pidgym.errors import ConfigError, GainError
 from pidgym.systems.loop.problem import loop_problem
@@ -368,3 +374,81 @@ def test_loop_export_with_limits_is_refused() -> None:
     rec = p.record(X, p.evaluate(X, [p.default_context()], [0]), 0, 0)
     with pytest.raises(ConfigError, match="actuator limits"):
         controller_from_best({"plant": "loop", "best_gains": rec["gains"], "evaluate": rec})
+
+
+# ------------------------------------------------------------------ a plug-in structure
+class _PlugInPI(ControllerStructure):
+    """A PI written as a plug-in: ``u = kp e + I``, ``I+ = I + ki h e`` (the loop PI's law),
+    with a frequency response that takes only a shared grid."""
+
+    name = "plugin-pi"
+
+    @property
+    def parameters(self):
+        return (
+            Parameter("kp", "-", 1.0, 10.0, True, "", (1e-3, 1e3), -1.0, 0.0, (0.0, np.inf), True),
+            Parameter("ki", "1/s", 1.0, 10.0, True, "", (1e-3, 1e3), -1.0, 1.0, (0.0, np.inf)),
+        )
+
+    def frequency_response(self, P, omega):
+        P = self.check(P)
+        w = np.asarray(omega, dtype=float)
+        if w.ndim != 1:
+            raise ValueError("shared grid only")
+        return P[:, :1] + P[:, 1:] / (1j * w[None, :])
+
+    def discretize(self, P, ts):
+        P = self.check(P)
+        n = P.shape[0]
+        ad = np.ones((n, 1, 1))
+        bd = np.zeros((n, 1, 4))
+        bd[:, 0, 0] = P[:, 1] * ts
+        dd = np.zeros((n, 4))
+        dd[:, 0] = P[:, 0]
+        return StructureRealisation(
+            ad, bd, np.zeros((n, 1)), np.ones((n, 1)), dd, np.ones((n, 1)), ts, "euler"
+        )
+
+
+def test_a_plug_in_structure_runs_on_a_loop_as_the_loop_pi() -> None:
+    """Registered in-process, a plug-in gets the scaled box, the simulation, the continuous and
+    sampled analysis and the stability test from the base class; with the loop PI's law it
+    gives the loop PI's numbers (10 dead-time samples: both stability tests by eigenvalues)."""
+    from pidgym.controllers.structures import STRUCTURES, register_structure
+
+    register_structure("plugin-pi", _PlugInPI)
+    try:
+        _plug_in_equals_loop_pi()
+    finally:
+        STRUCTURES.remove("plugin-pi")
+
+
+def _plug_in_equals_loop_pi() -> None:
+    from pidgym.systems.loop.evaluate import evaluate_loop
+
+    plug = loop_problem(FOURTH, structure="plugin-pi", delay=0.1, horizon=30.0, ms_max=1.4,
+                        u_min=-0.8, u_max=0.8)  # fmt: skip
+    pi = loop_problem(FOURTH, structure="pi", delay=0.1, horizon=30.0, ms_max=1.4,
+                      u_min=-0.8, u_max=0.8)  # fmt: skip
+    sc = plug.spec.scale
+    assert plug.space.lower[0] == pytest.approx(1e-3 / sc.gain)
+    assert plug.space.upper[1] == pytest.approx(1e3 * sc.crossover / sc.gain)
+    X = np.array([[0.4, 0.2], [0.6, 0.35], [3.0, 2.0]])
+    a = evaluate_loop(plug.spec, X)
+    b = evaluate_loop(pi.spec, X)
+    np.testing.assert_allclose(a["cost"], b["cost"], rtol=1e-12)
+    for key in ("ms", "mt", "phase_margin_deg", "gain_margin_db", "spectral_radius"):
+        np.testing.assert_allclose(a["metrics"][key], b["metrics"][key], rtol=1e-9)
+    np.testing.assert_array_equal(a["metrics"]["stable"], b["metrics"]["stable"])
+    sa = plug.spec.structure
+    s2 = sampled_figures_of(plug, X)
+    s1 = sampled_figures_of(pi, X)
+    np.testing.assert_allclose(s2, s1, rtol=1e-9)
+    assert sa.name == "plugin-pi"
+
+
+def sampled_figures_of(problem, X):
+    from pidgym.systems.loop.evaluate import sampled_figures
+
+    f = sampled_figures(problem.spec, X)
+    return np.array([f["ms"], f["mt"], f["spectral_radius"]])
