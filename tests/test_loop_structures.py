@@ -452,3 +452,53 @@ def sampled_figures_of(problem, X):
 
     f = sampled_figures(problem.spec, X)
     return np.array([f["ms"], f["mt"], f["spectral_radius"]])
+
+
+# ------------------------------------------------------------------ nonlinear (ODE) loops
+_A2 = np.array([[-0.5, 1.0], [-1.0, -0.7]])
+_B2 = np.array([0.0, 2.0])
+
+
+def _lin_f(t, x, u, p):
+    return x @ _A2.T + u[:, None] * _B2[None, :]
+
+
+def _lin_h(x, p):
+    return x[:, 0] + 0.5 * x[:, 1]
+
+
+@pytest.mark.parametrize(
+    ("name", "row"),
+    [("fopid", [0.6, 0.4, 0.9, 0.2, 1.1]), ("adrc", [1.0, 0.8, 3.0]),
+     ("pid2dof", [0.8, 0.4, 0.2, 0.5, 0.0])],
+)  # fmt: skip
+def test_structure_on_a_linear_ode_equals_the_exact_zoh_loop(name: str, row: list) -> None:
+    """An ODE model runs the same realisation as the LTI loop: RK4 with 8 steps per period on
+    a linear ODE follows the exact ZOH loop of its linearisation."""
+    from pidgym.systems.loop.evaluate import evaluate_loop
+    from pidgym.systems.loop.ode_plant import ODEPlant, linearize
+
+    model = ODEPlant(_lin_f, _lin_h, np.zeros(2))
+    data = {
+        "plant": {"model": "x:y"},
+        "controller": {"structure": name, "period": 0.1, "u_min": -1.5, "u_max": 1.5},
+        "test": {"kind": "both", "horizon": 20.0},
+    }
+    from unittest import mock
+
+    with mock.patch("pidgym.systems.loop.spec._load_model", return_value=model):
+        spec_ode = parse_loop_spec(data)
+    lin = linearize(model)
+    spec_lti = loop_from_tf(
+        (lin.A, lin.B, lin.C, lin.D), structure=name, period=0.1, horizon=20.0, test="both",
+        u_min=-1.5, u_max=1.5, omega_c=spec_ode.scale.crossover,
+        tf=getattr(spec_ode.structure, "tf", None),
+    )  # fmt: skip
+    X = np.array([row])
+    a = evaluate_loop(spec_ode, X, ode_backend="numpy", record=True)
+    b = evaluate_loop(spec_lti, X, record=True)
+    for test in ("load", "setpoint"):
+        np.testing.assert_allclose(a["series"][test]["y"], b["series"][test]["y"], atol=1e-6)
+        np.testing.assert_allclose(a["series"][test]["u"], b["series"][test]["u"], atol=1e-5)
+    np.testing.assert_allclose(a["cost"], b["cost"], rtol=1e-5)
+    np.testing.assert_allclose(a["metrics"]["ms"], b["metrics"]["ms"], rtol=1e-6)

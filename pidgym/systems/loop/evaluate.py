@@ -250,8 +250,8 @@ def evaluate_loop(
             )  # fmt: skip
         else:
             res = simulate_ode_loop(
-                model, G, spec.controller, spec.horizon, setpoint=r, load=d, noise=noise,
-                backend=ode_backend, record=record,
+                model, None, spec.controller, spec.horizon, setpoint=r, load=d, noise=noise,
+                backend=ode_backend, record=record, controller=dc,
             )  # fmt: skip
         for k, v in res.metrics.items():
             metrics[f"{name}_{k}"] = v

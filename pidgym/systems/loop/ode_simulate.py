@@ -18,14 +18,17 @@ stopped and frozen at the operating point.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any
 
 import numpy as np
 
-from pidgym.controllers.loop_pid import LoopPIDConfig, loop_pid_coefficients, loop_pid_step
+from pidgym.controllers.loop_pid import LoopPIDConfig, loop_pid_discrete_controller
+from pidgym.controllers.structure_base import DiscreteController
 from pidgym.errors import ConfigError, ShapeError
 from pidgym.jit import is_compiled
+from pidgym.systems.loop.discrete_law import law_block, law_first, law_step
 from pidgym.systems.loop.metrics import METRIC_NAMES, N_METRICS, series_metrics_k
 from pidgym.systems.loop.ode_plant import ODEPlant, operating_point
 from pidgym.systems.loop.simulate import LoopSimResult
@@ -38,8 +41,15 @@ def _ode_loop(
     x_op: np.ndarray,
     y_op: float,
     u0: float,
-    gains: np.ndarray,
-    cfg: np.ndarray,
+    ad: np.ndarray,
+    bd: np.ndarray,
+    bu: np.ndarray,
+    cd: np.ndarray,
+    dd: np.ndarray,
+    integ: np.ndarray,
+    init: np.ndarray,
+    u_min: float,
+    u_max: float,
     h: float,
     n_steps: int,
     substeps: int,
@@ -52,29 +62,25 @@ def _ode_loop(
     us: np.ndarray,
 ) -> None:
     """The loop of the module docstring for all rows (numpy or numba-compiled by the caller)."""
-    n = gains.shape[0]
+    n = ad.shape[0]
     nx = x_op.shape[0]
-    out_filter = cfg[0] > 0.5
-    b = cfg[1]
-    c = cfg[2]
-    u_min = cfg[3]
-    u_max = cfg[4]
+    nc = ad.shape[1]
     has_noise = noise.shape[1] > 0
     rec = ys.shape[1] > 0
     x = np.empty((n, nx))
     for i in range(n):
         for a in range(nx):
             x[i, a] = x_op[a]
-    co = np.empty((n, 4))
-    for i in range(n):
-        kp_, kih, fa, kdd = loop_pid_coefficients(
-            gains[i, 0], gains[i, 1], gains[i, 2], gains[i, 3], h, out_filter
-        )
-        co[i, 0] = kp_
-        co[i, 1] = kih
-        co[i, 2] = fa
-        co[i, 3] = kdd
-    st = np.zeros((n, 3))
+    ka, kb, kbu, kc, kd, kint, kinit, nz_a, nz_b, nz_bu, nz_c, nz_d, nz_int = law_block(
+        ad, bd, bu, cd, dd, integ, init, 0, n
+    )
+    xc = np.zeros((nc, n))
+    xcn = np.zeros((nc, n))
+    ev = np.zeros(n)
+    ym = np.zeros(n)
+    uk = np.zeros(n)
+    ua = np.zeros(n)
+    rd = 0.0
     err = np.zeros((n_steps + 1, n))
     uu = np.zeros((n_steps + 1, n))
     v = np.empty(n)
@@ -94,22 +100,26 @@ def _ode_loop(
             if not alive[i]:
                 for a in range(nx):
                     x[i, a] = x_op[a]
-                co[i, 0] = co[i, 1] = co[i, 3] = 0.0
-                st[i, 0] = st[i, 1] = st[i, 2] = 0.0
+                for a in range(nc):
+                    xc[a, i] = 0.0
             elif rec:
                 ys[i, k] = yd
         if k == n_steps:
             break
         for i in range(n):
-            ym = y[i] - y_op + noise[i, k] if has_noise else y[i] - y_op
-            u, _, st[i, 0], st[i, 1], st[i, 2] = loop_pid_step(
-                co[i, 0], co[i, 1], co[i, 2], co[i, 3], out_filter, b, c, u_min, u_max, r_amp,
-                ym, st[i, 0], st[i, 1], st[i, 2],
-            )  # fmt: skip
-            if not alive[i]:
-                u = 0.0
-            uu[k, i] = u
-            v[i] = u0 + u + (d_amp if alive[i] else 0.0)
+            ym[i] = y[i] - y_op + noise[i, k] if has_noise else y[i] - y_op
+            ev[i] = r_amp - ym[i]
+        if k == 0:
+            law_first(kinit, xc, ev, r_amp, rd, ym)
+        law_step(
+            ka, kb, kbu, kc, kd, kint, nz_a, nz_b, nz_bu, nz_c, nz_d, nz_int, xc, xcn, ev,
+            r_amp, rd, ym, alive, u_min, u_max, uk, ua,
+        )  # fmt: skip
+        xc, xcn = xcn, xc
+        for i in range(n):
+            ui = ua[i] if alive[i] else 0.0
+            uu[k, i] = ui
+            v[i] = u0 + ui + (d_amp if alive[i] else 0.0)
         t = k * h
         for _ in range(substeps):
             k1 = f(t, x, v, p)
@@ -134,7 +144,7 @@ def _compiled_loop() -> Any:
 
 def simulate_ode_loop(
     plant: ODEPlant,
-    gains: np.ndarray,
+    gains: np.ndarray | None,
     config: LoopPIDConfig,
     horizon: float,
     *,
@@ -146,23 +156,34 @@ def simulate_ode_loop(
     y_bound: float = 1e6,
     record: bool = False,
     backend: str = "auto",
+    controller: DiscreteController | None = None,
 ) -> LoopSimResult:
     """Simulate a population of loop controllers ``gains (n, 4)`` on a nonlinear plant.
 
     Parameters as :func:`pidgym.systems.loop.simulate.simulate_loop`; ``u0`` sets the operating
     point, ``substeps`` the RK4 steps per control period, ``backend`` is ``"auto"`` (numba when it
     compiles the user's functions, else numpy), ``"numba"`` or ``"numpy"``;
-    :func:`last_backend` tells which one ran.
+    :func:`last_backend` tells which one ran. ``controller`` (a structure's realisation at
+    ``config.period``) replaces the PI/PID ``gains``, as in ``simulate_loop``; the law is
+    :mod:`pidgym.systems.loop.discrete_law`.
     """
     if backend not in ("auto", "numba", "numpy"):
         raise ConfigError(f"backend must be 'auto', 'numba' or 'numpy', got {backend!r}")
     if not (isinstance(substeps, int | np.integer) and substeps >= 1):
         raise ConfigError(f"substeps must be an integer >= 1, got {substeps!r}")
-    gains = np.ascontiguousarray(gains, dtype=float)
-    if gains.ndim != 2 or gains.shape[1] != 4:
-        raise ShapeError(f"gains must have shape (n, 4) (kp, ki, kd, tf), got {gains.shape}")
-    n = gains.shape[0]
     h = float(config.period)
+    if controller is None:
+        if gains is None:
+            raise ConfigError("simulate_ode_loop needs gains (n, 4) or a DiscreteController")
+        gains = np.ascontiguousarray(gains, dtype=float)
+        if gains.ndim != 2 or gains.shape[1] != 4:
+            raise ShapeError(f"gains must have shape (n, 4) (kp, ki, kd, tf), got {gains.shape}")
+        controller = loop_pid_discrete_controller(gains, config)
+    elif abs(controller.ts - h) > 1e-12 * h:
+        raise ConfigError(
+            f"the controller is discretised at {controller.ts} s; the loop runs at {h} s"
+        )
+    n = controller.n
     if not (math.isfinite(horizon) and horizon >= h):
         raise ConfigError(f"horizon must be >= the control period {h} s, got {horizon}")
     n_steps = int(round(horizon / h))
@@ -171,14 +192,15 @@ def simulate_ode_loop(
         raise ShapeError(f"noise must have shape {(n, n_steps + 1)}, got {noise_a.shape}")
     u0 = plant.u0 if u0 is None else float(u0)
     x_op, y_op = operating_point(plant, u0)
-    cfg = np.array(
-        [1.0 if config.filter == "output" else 0.0, config.b, config.c, config.u_min, config.u_max]
-    )
+    f64 = functools.partial(np.ascontiguousarray, dtype=np.float64)
+    c = controller
+    law = tuple(f64(a) for a in (c.ad, c.bd, c.bu, c.cd, c.dd, c.integrator, c.init_matrix))
     out = np.empty((n, N_METRICS))
     ys = np.full((n, n_steps + 1) if record else (n, 0), np.nan)
     us = np.full((n, n_steps + 1) if record else (n, 0), np.nan)
-    args = (plant.p, x_op, y_op, float(u0), gains, cfg, h, n_steps, int(substeps),
-            float(setpoint), float(load), noise_a, float(y_bound), out, ys, us)  # fmt: skip
+    args = (plant.p, x_op, y_op, float(u0), *law, float(config.u_min), float(config.u_max), h,
+            n_steps, int(substeps), float(setpoint), float(load), noise_a, float(y_bound), out,
+            ys, us)  # fmt: skip
     ran = "numpy"
     if backend != "numpy" and is_compiled():
         try:

@@ -20,8 +20,9 @@ Per control sample ``k = 0..N`` (``t_k = k h``, ``N = round(horizon/h)``):
 
    with conditional integration: the states flagged ``integrator`` keep their value at
    sample ``k`` when ``u_k > u_max`` and ``e_k > 0`` or ``u_k < u_min`` and ``e_k < 0``;
-   an observer (``Bu ≠ 0``, ADRC's ESO) is fed the applied ``u_a``. The loop PI/PID is the
-   realisation :func:`pidgym.controllers.loop_pid.loop_pid_discrete_controller`;
+   an observer (``Bu ≠ 0``, ADRC's ESO) is fed the applied ``u_a``
+   (:mod:`pidgym.systems.loop.discrete_law`). The loop PI/PID is the realisation
+   :func:`pidgym.controllers.loop_pid.loop_pid_discrete_controller`;
 4. the plant input is ``v_k = u_a + d_k`` (load disturbance at the plant input, so it passes
    through the dead time like ``u``); ``x_{k+1} = Phi x_k + G0 v_{k-m} + G1 v_{k-m-1}``.
 
@@ -51,14 +52,14 @@ from pidgym.controllers.loop_pid import LoopPIDConfig, loop_pid_discrete_control
 from pidgym.controllers.structure_base import DiscreteController
 from pidgym.errors import ConfigError, ShapeError
 from pidgym.jit import is_compiled, kernel, parallel_kernel, prange
+from pidgym.systems.loop.discrete_law import law_block, law_first, law_step
 from pidgym.systems.loop.metrics import METRIC_NAMES, N_METRICS, series_metrics_k
 
 BLOCK = 32
 """Rows simulated together: time outer, rows innermost (contiguous, so the compiler can
 vectorise the row loops and independent rows overlap in the CPU). 32 rows amortise the
-controller law's many short row loops: at N = 200 PI/PID rows the law costs the same time per
-row as the former PI/PID step with 8 rows (measured in one run, 1.07 ms per 6000-sample row
-each); the rows' numbers do not depend on the block size."""
+controller law's many short row loops (8 rows were 1.7 times slower per row in one run);
+the rows' numbers do not depend on the block size."""
 
 
 @kernel
@@ -120,26 +121,17 @@ def _simulate_block(
     cc = np.empty((nx, nb))
     dpl = np.empty(nb)
     mm = np.empty(nb, np.int64)
-    ka = np.empty((nc, nc, nb))
-    kb = np.empty((nc, 4, nb))
-    kbu = np.empty((nc, nb))
-    kc = np.empty((nc, nb))
-    kd = np.empty((4, nb))
-    kint = np.empty((nc, nb))
-    kinit = np.empty((nc, 4, nb))
     xc = np.zeros((nc, nb))
     xcn = np.zeros((nc, nb))
     ev = np.zeros(nb)
     ym = np.zeros(nb)
     uk = np.zeros(nb)
     ua = np.zeros(nb)
-    hold = np.zeros(nb, np.bool_)
     last = np.full(nb, n_steps, np.int64)
     alive = np.ones(nb, np.bool_)
     t_div = np.full(nb, np.nan)
     for q in range(nb):
         p = pidx[i0 + q]
-        r = i0 + q
         mm[q] = m_arr[p]
         dpl[q] = D[p]
         for a in range(nx):
@@ -148,36 +140,9 @@ def _simulate_block(
             cc[a, q] = C[p, a]
             for j in range(nx):
                 ph[a, j, q] = Phi[p, a, j]
-        for a in range(nc):
-            kbu[a, q] = bu[r, a]
-            kc[a, q] = cd[r, a]
-            kint[a, q] = integ[r, a]
-            for j in range(nc):
-                ka[a, j, q] = ad[r, a, j]
-            for j in range(4):
-                kb[a, j, q] = bd[r, a, j]
-                kinit[a, j, q] = init[r, a, j]
-        for j in range(4):
-            kd[j, q] = dd[r, j]
-    # entries that are zero in every row of the block are skipped (adding an exact zero
-    # product changes nothing, so the sums are those of the full law)
-    nz_a = np.zeros((nc, nc), np.bool_)
-    nz_b = np.zeros((nc, 4), np.bool_)
-    nz_bu = np.zeros(nc, np.bool_)
-    nz_c = np.zeros(nc, np.bool_)
-    nz_d = np.zeros(4, np.bool_)
-    nz_int = np.zeros(nc, np.bool_)
-    for q in range(nb):
-        for a in range(nc):
-            nz_bu[a] |= kbu[a, q] != 0.0
-            nz_c[a] |= kc[a, q] != 0.0
-            nz_int[a] |= kint[a, q] != 0.0
-            for j in range(nc):
-                nz_a[a, j] |= ka[a, j, q] != 0.0
-            for j in range(4):
-                nz_b[a, j] |= kb[a, j, q] != 0.0
-        for j in range(4):
-            nz_d[j] |= kd[j, q] != 0.0
+    ka, kb, kbu, kc, kd, kint, kinit, nz_a, nz_b, nz_bu, nz_c, nz_d, nz_int = law_block(
+        ad, bd, bu, cd, dd, integ, init, i0, nb
+    )
     n_alive = nb
     base = 0  # k mod M
     rd = 0.0  # reference rate: steps at t = 0, constant after
@@ -216,66 +181,14 @@ def _simulate_block(
             ym[q] = yk[q] + noise[i0 + q, k] if has_noise else yk[q]
             ev[q] = r_amp - ym[q]
         if k == 0:
-            for a in range(nc):
-                for q in range(nb):
-                    xc[a, q] = (
-                        kinit[a, 0, q] * ev[q] + kinit[a, 1, q] * r_amp
-                        + kinit[a, 2, q] * rd + kinit[a, 3, q] * ym[q]
-                    )  # fmt: skip
+            law_first(kinit, xc, ev, r_amp, rd, ym)
+        law_step(
+            ka, kb, kbu, kc, kd, kint, nz_a, nz_b, nz_bu, nz_c, nz_d, nz_int, xc, xcn, ev,
+            r_amp, rd, ym, alive, u_min, u_max, uk, ua,
+        )  # fmt: skip
         for q in range(nb):
-            uk[q] = 0.0
-        for a in range(nc):
-            if nz_c[a]:
-                for q in range(nb):
-                    uk[q] += kc[a, q] * xc[a, q]
-        if nz_d[0]:
-            for q in range(nb):
-                uk[q] += kd[0, q] * ev[q]
-        if nz_d[1]:
-            for q in range(nb):
-                uk[q] += kd[1, q] * r_amp
-        if nz_d[2]:
-            for q in range(nb):
-                uk[q] += kd[2, q] * rd
-        if nz_d[3]:
-            for q in range(nb):
-                uk[q] += kd[3, q] * ym[q]
-        for q in range(nb):
-            u = uk[q] if alive[q] else 0.0
-            uk[q] = u
-            ua[q] = min(max(u, u_min), u_max)
-            hold[q] = (u > u_max and ev[q] > 0.0) or (u < u_min and ev[q] < 0.0)
             uu[k, q] = ua[q]
             buf[base, q] = ua[q] + d_amp
-        for a in range(nc):
-            for q in range(nb):
-                xcn[a, q] = 0.0
-            if nz_b[a, 0]:
-                for q in range(nb):
-                    xcn[a, q] += kb[a, 0, q] * ev[q]
-            if nz_b[a, 1]:
-                for q in range(nb):
-                    xcn[a, q] += kb[a, 1, q] * r_amp
-            if nz_b[a, 2]:
-                for q in range(nb):
-                    xcn[a, q] += kb[a, 2, q] * rd
-            if nz_b[a, 3]:
-                for q in range(nb):
-                    xcn[a, q] += kb[a, 3, q] * ym[q]
-            if nz_bu[a]:
-                for q in range(nb):
-                    xcn[a, q] += kbu[a, q] * ua[q]
-            for j in range(nc):
-                if nz_a[a, j]:
-                    for q in range(nb):
-                        xcn[a, q] += ka[a, j, q] * xc[j, q]
-            if nz_int[a]:
-                for q in range(nb):
-                    if hold[q] and kint[a, q] != 0.0:
-                        xcn[a, q] = xc[a, q]
-            for q in range(nb):
-                if not alive[q]:
-                    xcn[a, q] = xc[a, q]
         xc, xcn = xcn, xc
         for q in range(nb):
             ic = base - mm[q]

@@ -33,6 +33,7 @@ from pidgym.controllers.loop_pid import LoopPIDConfig, gain_names
 from pidgym.controllers.structure_base import ControllerStructure, PlantScale
 from pidgym.controllers.structures import STRUCTURES, available_structures, get_structure
 from pidgym.errors import ConfigError, UnknownNameError
+from pidgym.systems.loop.ode_plant import linearize
 
 TESTS = ("load-step", "setpoint-step", "both")
 OBJECTIVES = ("iae", "ise", "itae")
@@ -128,11 +129,6 @@ class LoopSpec:
         names = self.gain_names
         user = {k: _pair(f"bounds.{k}", v) for k, v in self.bounds.items()}
         if self.structure is not None:
-            if self.model is not None:
-                raise ConfigError(
-                    f"controller.structure {self.structure.name!r} runs on LTI plants; a "
-                    "nonlinear plant.model takes structure 'pi' or 'pid'"
-                )
             b = self.structure.box(self.scale, user)
             by_name = {p.name: p for p in self.structure.parameters}
             lg = {k: by_name[k].log and b[k][0] > 0 for k in names}
@@ -273,7 +269,9 @@ def loop_structure(
 ) -> tuple[ControllerStructure, PlantScale]:
     """A registered structure set up for ``plant`` and its plant scale.
 
-    The scale is :func:`pidgym.analysis.scale.plant_scale` of the plant (crossover
+    ``plant`` is the LTI plant, or the linearisation of a nonlinear one
+    (:func:`pidgym.systems.loop.ode_plant.linearize`). The scale is
+    :func:`pidgym.analysis.scale.plant_scale` of the plant (crossover
     ``omega_c`` when given, default from the plant). A structure whose constructor takes
     ``omega_c`` (FOPID: the centre of its Oustaloup band) gets the scale's crossover; one that
     takes ``tf`` (FOPID, 2-DOF PID: the output filter) gets ``tf``, default
@@ -318,18 +316,13 @@ def parse_loop_spec(data: dict[str, Any]) -> LoopSpec:
     plant, model = _plant(dict(data["plant"]), ctrl.period)
     structure, scale = None, None
     if ctab.get("structure", "pi") not in LOOP_PID_STRUCTURES:
-        if plant is None:
-            raise ConfigError(
-                f"controller.structure {ctab['structure']!r} runs on LTI plants; a nonlinear "
-                "plant.model takes structure 'pi' or 'pid'"
-            )
         opts = ctab.get("options", {})
         if not isinstance(opts, dict):
             raise ConfigError(f"controller.options must be a table, got {opts!r}")
         omega_c = ctab.get("omega_c")
         tf = ctab.get("tf")
         structure, scale = loop_structure(
-            ctab["structure"], plant, ctrl.period,
+            ctab["structure"], plant if plant is not None else linearize(model), ctrl.period,
             None if omega_c is None else _number("controller.omega_c", omega_c),
             tf if tf in (None, "free") else _number("controller.tf", tf), opts,
         )  # fmt: skip
