@@ -310,9 +310,10 @@ def test_a_short_fopid_run_beats_the_best_pi() -> None:
     """600 evaluations of FOPID beat the PI optimum (IAE 5.32 at Ms 1.40, psode with 1500
     evaluations on the same problem) under the same Ms <= 1.4 constraint."""
     from pidgym.optimizers import minimize
+    from pidgym.problems import make_fitness
 
     p = loop_problem(FOURTH, structure="fopid", period=0.01, horizon=40.0, ms_max=1.4)
-    res = minimize(p.make_fitness(0), p.space, "psode", budget=600, seed=1)
+    res = minimize(make_fitness(p, 0), p.space, "psode", budget=600, seed=1)
     r = p.evaluate(np.atleast_2d(res.best_x), [p.default_context()], [0])
     assert r.metrics["ms"][0] <= 1.4 + 1e-9
     assert r.extra["stable"][0]
