@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pidgym.controllers.export import DiscreteController, export_controller
+from pidgym.controllers.export import DiscreteController, export_controller, pid_controller
 from pidgym.controllers.pid import PAPER_GAINS, REF2_PRINTED, DiscretePID, PIDGains
 from pidgym.systems.delta.computed_torque import ctc_row
 from pidgym.systems.delta.dynamics import _clip_row
@@ -263,7 +263,7 @@ def test_driver_reproduces_simulation_full_episode(name, gains):
 
 def _exported(name: str, gains: PIDGains) -> DiscreteController:
     sc = _scenario(name)
-    return DiscreteController.from_pid(
+    return pid_controller(
         gains, sc.ts, sc.pid_method, torque_limit=sc.plant.torque_limit, name=f"ctl_{name}"
     )
 

@@ -9,7 +9,7 @@ import control
 import numpy as np
 import pytest
 
-from pidgym.controllers.export import AntiWindup, DiscreteController
+from pidgym.controllers.export import AntiWindup, DiscreteController, pid_controller
 from pidgym.controllers.pid import PAPER_GAINS, REF2_PRINTED, PIDGains, discretize
 from pidgym.errors import ConfigError, GainError, ShapeError
 
@@ -30,7 +30,7 @@ def _freq_resp(ctrl: DiscreteController, ch: int, omega: np.ndarray) -> np.ndarr
 def test_from_pid_matches_python_control_c2d(gains, method, ctl_method):
     """The matrices realise python-control c2d of C(s) = (Kd s² + Kp s + Ki)/(s (Tf s + 1))."""
     ts = 1e-3
-    ctrl = DiscreteController.from_pid(gains, ts, method)
+    ctrl = pid_controller(gains, ts, method)
     g = gains.as_dict()
     cs = control.tf([g["kd"], g["kp"], g["ki"]], [g["tf"], 1.0, 0.0])
     cz = control.c2d(cs, ts, method=ctl_method)
@@ -41,7 +41,7 @@ def test_from_pid_matches_python_control_c2d(gains, method, ctl_method):
 
 def test_from_pid_uses_pid_discretize_per_channel():
     gains = PIDGains.standard([1853.4, 900.0, 1200.0], [1073.7, 50.0, np.inf], 0.0413, 0.0041)
-    ctrl = DiscreteController.from_pid(gains, 1e-3, "zoh", torque_limit=2.5)
+    ctrl = pid_controller(gains, 1e-3, "zoh", torque_limit=2.5)
     ad, bd, cd, dd = discretize(gains, 1e-3, "zoh").state_space()
     np.testing.assert_array_equal(ctrl.ad, ad)
     np.testing.assert_array_equal(ctrl.bd, bd)
@@ -57,14 +57,14 @@ def test_from_pid_uses_pid_discretize_per_channel():
 
 
 def test_scalar_gains_fill_n_channels():
-    ctrl = DiscreteController.from_pid(PAPER_GAINS, 1e-3, n_channels=2)
+    ctrl = pid_controller(PAPER_GAINS, 1e-3, n_channels=2)
     assert ctrl.n_channels == 2
     np.testing.assert_array_equal(ctrl.ad[0], ctrl.ad[1])
 
 
 def test_json_round_trip_is_exact():
     gains = PIDGains.standard([1853.4, 10.0, 7.0], [1073.7, np.inf, 3.0], 0.0413, 0.0041)
-    ctrl = DiscreteController.from_pid(gains, 1e-3, "tustin", torque_limit=5.0)
+    ctrl = pid_controller(gains, 1e-3, "tustin", torque_limit=5.0)
     text = ctrl.to_json()
     d = json.loads(text)  # strict JSON: no Infinity/NaN tokens
     assert d["u_max"] == [None, None, None] and d["anti_windup"]["v_max"] == [5.0] * 3
@@ -119,11 +119,11 @@ def test_bad_input_gives_a_clear_error(kwargs, exc, match):
 
 def test_from_pid_rejects_a_batch_and_bad_limits():
     with pytest.raises(ShapeError, match="one row"):
-        DiscreteController.from_pid(PAPER_GAINS.broadcast(2, 3))
+        pid_controller(PAPER_GAINS.broadcast(2, 3))
     with pytest.raises(ConfigError, match="torque_limit"):
-        DiscreteController.from_pid(PAPER_GAINS, torque_limit=-1.0)
+        pid_controller(PAPER_GAINS, torque_limit=-1.0)
     with pytest.raises(ConfigError, match="method"):
-        DiscreteController.from_pid(PAPER_GAINS, method="bilinear")
+        pid_controller(PAPER_GAINS, method="bilinear")
 
 
 def test_from_json_rejects_other_documents():

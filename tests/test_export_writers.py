@@ -31,6 +31,7 @@ from pidgym.controllers.export import (
     controller_from_best,
     export_best,
     export_controller,
+    pid_controller,
 )
 from pidgym.controllers.export.c import c_source
 from pidgym.controllers.pid import PAPER_GAINS, PIDGains, discretize
@@ -177,7 +178,7 @@ def test_the_rules_differ(signal):
 @needs_cc
 def test_c_header_alone_compiles_in_a_1khz_loop(tmp_path):
     """The docs' calling pattern compiles against the header and links with the source."""
-    ctrl = DiscreteController.from_pid(PAPER_GAINS, 1e-3, torque_limit=10.0)
+    ctrl = pid_controller(PAPER_GAINS, 1e-3, torque_limit=10.0)
     export_controller(ctrl, "c", tmp_path)
     main = tmp_path / "main.c"
     main.write_text(
@@ -202,7 +203,7 @@ def test_c_header_alone_compiles_in_a_1khz_loop(tmp_path):
 
 
 def test_c_coefficients_are_exact_doubles():
-    ctrl = DiscreteController.from_pid(PIDGains.standard(1853.4, 1073.7, 0.0413), 1e-3)
+    ctrl = pid_controller(PIDGains.standard(1853.4, 1073.7, 0.0413), 1e-3)
     src = c_source(ctrl)
     lits = re.findall(r"static const double AD[^=]*= (\{.*?\});", src, re.S)[0]
     nums = [float(s) for s in re.findall(r"-?\d[\d.e+-]*", lits)]
@@ -234,7 +235,7 @@ CONTROL_TOOLBOX_PARAMS = {  # control_toolbox src/pid_ros.cpp (2025), PidROS par
 
 def test_ros2_yaml_carries_the_parallel_gains(tmp_path):
     gains = PIDGains.standard([1853.4, 900.0, 1200.0], [1073.7, 50.0, 20.0], 0.0413, 0.0041)
-    ctrl = DiscreteController.from_pid(gains, 1e-3)
+    ctrl = pid_controller(gains, 1e-3)
     (path,) = export_controller(ctrl, "ros2", tmp_path)
     text = path.read_text()
     doc = yaml.safe_load(text)
@@ -249,7 +250,7 @@ def test_ros2_yaml_carries_the_parallel_gains(tmp_path):
 
 
 def test_ros2_refuses_a_general_state_space(tmp_path):
-    with pytest.raises(ConfigError, match="from_pid"):
+    with pytest.raises(ConfigError, match="pid_controller"):
         export_controller(_controller("none", "output"), "ros2", tmp_path)
 
 
@@ -323,3 +324,17 @@ def test_export_command(tmp_path, capsys):
     assert export_cmd.run(args) == 0
     assert (tmp_path / "o" / "pidgym_pid.py").exists()
     assert "wrote" in capsys.readouterr().out
+
+
+def test_a_record_without_an_exportable_controller_is_refused_in_one_line():
+    """A record whose evaluate block describes no controller period (e.g. an exoskeleton run)
+    is refused, naming what is missing, instead of being read as the Delta's PID."""
+    rec = {
+        "plant": "exo",
+        "problem": "exo",
+        "best_gains": {"kp1": 1.0, "ki1": 1.0, "kd1": 0.1, "kp2": 1.0, "ki2": 1.0, "kd2": 0.1},
+        "evaluate": {"preset": "default", "test": "step"},
+    }
+    with pytest.raises(ConfigError, match="describes no exportable controller") as e:
+        controller_from_best(rec)
+    assert "\n" not in str(e.value)

@@ -24,6 +24,7 @@ from pidgym.controllers.export.api import (
     record_structure,
 )
 from pidgym.controllers.export.model import AntiWindup, DiscreteController
+from pidgym.controllers.export.pid_ir import pid_controller
 from pidgym.controllers.export.structure_ir import structure_controller
 
 __all__ = [
@@ -34,6 +35,7 @@ __all__ = [
     "controller_from_best",
     "export_best",
     "export_controller",
+    "pid_controller",
     "record_structure",
     "structure_controller",
 ]

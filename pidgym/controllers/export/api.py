@@ -21,6 +21,7 @@ import numpy as np
 from pidgym.controllers.export.c import write_c
 from pidgym.controllers.export.jsonspec import write_json
 from pidgym.controllers.export.model import DiscreteController
+from pidgym.controllers.export.pid_ir import pid_controller
 from pidgym.controllers.export.python import write_python
 from pidgym.controllers.export.ros2 import write_ros2
 from pidgym.controllers.export.structure_ir import realisation_controller, structure_controller
@@ -164,11 +165,13 @@ def controller_from_best(
         if ts is not None or method is not None:
             raise ConfigError("ts and method: a loop record's controller is fixed by its spec")
         return loop_controller_from_record(rec, name=name)
-    plant = rec.get("plant", "delta")
-    if plant != "delta":
+    scenario = (rec.get("evaluate") or {}).get("scenario")
+    if "plant" in rec and not (isinstance(scenario, Mapping) and "ts_s" in scenario):
         raise ConfigError(
-            f"best_json: plant {plant!r} cannot be exported yet; Delta records (problems "
-            "delta-*) and user-loop records (with evaluate.controller) are supported"
+            f"best_json: the record of problem {rec.get('problem')!r} describes no exportable "
+            "controller (evaluate.controller with a period, or evaluate.scenario with ts_s); "
+            "export a record that does, or build the controller with pid_controller / "
+            "structure_controller"
         )
     structure, opts = record_structure(rec)
     sc = (rec.get("evaluate") or {}).get("scenario") or {}
@@ -193,7 +196,7 @@ def controller_from_best(
             f"best_json: best_gains lacks {exc}; expected kp, ti, td[, tf] or kp, ki, kd[, tf]"
         ) from exc
     method_ = method if method is not None else sc.get("pid_method", DEFAULT_METHOD)
-    ctrl = DiscreteController.from_pid(
+    ctrl = pid_controller(
         gains, ts_, method_, torque_limit=None if lim is None else float(lim), name=name
     )
     run = rec.get("run_id")

@@ -55,7 +55,6 @@ from pidgym.controllers.export.antiwindup import (
     from_json_limit,
     json_limit,
 )
-from pidgym.controllers.pid import DEFAULT_METHOD, PIDGains
 from pidgym.errors import ConfigError, GainError, ShapeError
 from pidgym.jsonio import to_jsonable
 
@@ -239,56 +238,6 @@ class DiscreteController:
             if bd.ndim == 2:
                 bd = np.broadcast_to(bd, (n, *bd.shape))
         return cls(ad=ad, bd=bd, cd=cd, dd=dd, ts=ts, **kwargs)
-
-    @classmethod
-    def from_pid(
-        cls,
-        gains: PIDGains,
-        ts: float = 1e-3,
-        method: str = DEFAULT_METHOD,
-        *,
-        n_channels: int = 3,
-        torque_limit: float | None = None,
-        name: str = "pidgym_pid",
-    ) -> DiscreteController:
-        """The filtered PID of eq. 22 (:func:`pidgym.controllers.export.pid_ir.pid_controller`).
-
-        ``gains`` scalars or ``(n_channels,)``; ``ts`` control period (s); ``method`` the
-        discretisation of :func:`pidgym.controllers.pid.discretize`; ``torque_limit`` the
-        robot's symmetric joint torque limit (N·m) monitored by the anti-windup.
-        """
-        from pidgym.controllers.export.pid_ir import pid_controller
-
-        return pid_controller(
-            gains, ts, method, n_channels=n_channels, torque_limit=torque_limit, name=name
-        )
-
-    @classmethod
-    def from_structure(
-        cls,
-        structure: Any,
-        params: Any,
-        ts: float = 1e-3,
-        *,
-        n_channels: int = 3,
-        torque_limit: float | None = None,
-        name: str = "pidgym_ctrl",
-    ) -> DiscreteController:
-        """One parameter row of a controller structure
-        (:func:`pidgym.controllers.export.structure_ir.structure_controller`).
-
-        ``structure`` a :class:`~pidgym.controllers.structure_base.ControllerStructure` or a
-        registered name (built with default options); ``params`` by name or in column order.
-        """
-        from pidgym.controllers.export.structure_ir import structure_controller
-
-        if isinstance(structure, str):
-            from pidgym.controllers.structures import get_structure
-
-            structure = get_structure(structure)
-        return structure_controller(
-            structure, params, ts, n_channels=n_channels, torque_limit=torque_limit, name=name
-        )
 
     # -- JSON ---------------------------------------------------------------------------
     def to_dict(self) -> dict[str, Any]:

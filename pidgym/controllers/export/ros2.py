@@ -54,15 +54,17 @@ def ros2_yaml(
     Raises
     ------
     ConfigError
-        If ``ctrl`` was not built by :meth:`DiscreteController.from_pid` (a general
-        state-space controller has no PID gains), or ``joint_names`` has the wrong length.
+        If ``ctrl`` was not built by
+        :func:`~pidgym.controllers.export.pid_ir.pid_controller` (a general state-space
+        controller has no PID gains), or ``joint_names`` has the wrong length.
     """
     src = ctrl.source
     if src.get("structure") != "pid_eq22":
         what = f"structure {src['structure']!r}" if "structure" in src else "this controller"
         raise ConfigError(
             f"the ros2 format describes a PID and {what} has no control_toolbox equivalent: "
-            "export it as c, python or json (or build a PID with DiscreteController.from_pid)"
+            "export it as c, python or json (or build a PID with "
+            "pidgym.controllers.export.pid_controller)"
         )
     n = ctrl.n_channels
     names = list(joint_names) if joint_names is not None else [f"joint_{i + 1}" for i in range(n)]

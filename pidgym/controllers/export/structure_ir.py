@@ -92,7 +92,7 @@ def _structure_notes(st: ControllerStructure, p: Mapping[str, float], ts: float)
 
 
 def structure_controller(
-    structure: ControllerStructure,
+    structure: ControllerStructure | str,
     params: Mapping[str, float] | Any,
     ts: float = 1e-3,
     *,
@@ -105,8 +105,9 @@ def structure_controller(
 
     Parameters
     ----------
-    structure : ControllerStructure
-        E.g. ``pidgym.controllers.structures.get_structure("fopid")``.
+    structure : ControllerStructure or str
+        E.g. ``pidgym.controllers.structures.get_structure("fopid")``, or a registered name
+        (built with default options).
     params : mapping or array_like, shape (k,)
         The parameter row, by name (``structure.names``) or in column order.
     ts : float
@@ -127,6 +128,10 @@ def structure_controller(
     ConfigError
         A parameter missing or an unknown one, a bad torque limit.
     """
+    if isinstance(structure, str):
+        from pidgym.controllers.structures import get_structure
+
+        structure = get_structure(structure)
     if not isinstance(structure, ControllerStructure):
         raise ConfigError(f"structure must be a ControllerStructure, got {structure!r}")
     names = structure.names
