@@ -19,9 +19,18 @@ sets within ×/÷ 1.35 of the paper's (seeded, none diverges). For N = 1, 50, 20
 * peak RSS growth at N = 1000 over the warm baseline (a fresh process, after one warm step at
   N = 2), for this tree and the previous one.
 
+With ``--structures N`` it measures instead the closed loop of every controller structure
+at ``N`` rows in one process: ms per evaluation of ``DeltaProblem(controller=name,
+frequency=False).evaluate`` (the 12 s robust episode, metrics and cost, no frequency figures)
+for ``pid``, ``fopid``, ``adrc`` (reference-rate form) and ``pid2dof``, and of one scheduling
+episode (``DeltaSegmenter``: the 17 waypoint moves advanced one segment per call with the
+paper's gains), each with its ratio to the PID episode of the same run; and the same in a
+fresh process importing the package of ``--previous`` (the table's "before" columns).
+
 Usage::
 
     python scripts/bench_delta.py [--sizes 1 50 200 1000] [--previous REV] [--out PATH.json]
+    python scripts/bench_delta.py --structures 200 [--previous REV] [--out PATH.json]
 
 Writes ``results/bench_delta_round2.json`` (provenance: commit, load, machine figures).
 """
@@ -79,6 +88,105 @@ def worker_steps(sizes: list[int]) -> dict:
              "cpu_s": float(np.median(cpus)) / n, "diverged": n_div}
         )  # fmt: skip
     return {"pidgym": pidgym.__file__, "rows": rows}
+
+
+STRUCTURE_ROWS = {
+    "pid": [1853.4, 1073.7, 0.0413],
+    "fopid": [1853.4, 1.7262, 0.9, 76.55, 1.1],
+    "adrc": [1.0, 60.0, 240.0],
+    "pid2dof": [1853.4, 1.7262, 76.55, 0.8, 0.5],
+}
+"""Parameter rows of the structures benchmark (each spread by ×/÷ 1.1, seeded; none diverges)."""
+
+
+def worker_structures(n: int, repeats: int) -> dict:
+    """ms per evaluation of each structure's episode and of a scheduling episode at ``n`` rows."""
+    import pidgym
+    from pidgym.systems.delta.problem import DeltaProblem
+    from pidgym.systems.delta.schedule import DeltaSegmenter
+
+    rng = np.random.default_rng(0)
+    out: dict = {"pidgym": pidgym.__file__, "n": n, "rows": {}}
+
+    def timed(fn) -> dict:
+        fn()  # warm (compiles on a cold cache)
+        walls, cpus = [], []
+        for _ in range(repeats):
+            t0, c0 = time.perf_counter(), time.process_time()
+            fn()
+            walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
+        return {"wall_median_s": float(np.median(walls)) / n, "wall_best_s": min(walls) / n,
+                "cpu_s": float(np.median(cpus)) / n}  # fmt: skip
+
+    for name, row in STRUCTURE_ROWS.items():
+        opts = {"reference_rate": True} if name == "adrc" else None
+        prob = DeltaProblem(controller=name, controller_options=opts, frequency=False)
+        X = np.array(row) * np.exp(rng.uniform(-0.1, 0.1, size=(n, len(row))))
+        if name == "pid2dof":
+            X[:, 3:] = np.clip(X[:, 3:], 0.0, 1.0)  # set-point weights b, c in [0, 1]
+        ctx = [prob.default_context()] * n
+        seeds = np.arange(n)
+        res = {}
+
+        def run(prob=prob, X=X, ctx=ctx, seeds=seeds, res=res) -> None:
+            res["batch"] = prob.evaluate(X, ctx, seeds)
+
+        out["rows"][name] = timed(run)
+        out["rows"][name]["diverged"] = int(np.sum(res["batch"].diverged))
+
+    prob = DeltaProblem()
+    seg = DeltaSegmenter(prob)
+    ctx = [prob.default_context()] * n
+    X = np.array(STRUCTURE_ROWS["pid"]) * np.exp(rng.uniform(-0.1, 0.1, size=(n, 3)))
+    state = {}
+
+    def schedule() -> None:
+        ep = seg.start(ctx, np.arange(n), [None] * n)
+        while ep.segment < ep.n_segments:
+            ep.advance(X)
+            ep.observe()
+        state["cost"] = ep.cost_so_far()
+
+    out["rows"]["schedule"] = timed(schedule)
+    out["rows"]["schedule"]["diverged"] = int(np.sum(state["cost"] >= 1000.0))
+    out["rows"]["schedule"]["segments"] = int(seg.boundaries(ctx[0]).size - 1)
+    return out
+
+
+def structures_main(args) -> None:
+    """The ``--structures N`` table (module docstring)."""
+    n = int(args.structures)
+    reps = str(args.repeats)
+    new = _spawn(["structures", str(n), reps], ROOT)
+    with tempfile.TemporaryDirectory() as tmp:
+        old = _spawn(["structures", str(n), reps], _extract(args.previous, Path(tmp)))
+    print(f"N = {n}: ms per evaluation (median of {reps}), ratio to the PID episode of the "
+          f"same run; previous = {args.previous}")  # fmt: skip
+    print("| episode | ms/eval | CPU ms/eval | × pid | previous ms/eval | previous × pid | "
+          "× faster than previous |")  # fmt: skip
+    print("|" + "---|" * 7)
+    table = {}
+    for name in new["rows"]:
+        a, b = new["rows"][name], old["rows"][name]
+        ra = a["wall_median_s"] / new["rows"]["pid"]["wall_median_s"]
+        rb = b["wall_median_s"] / old["rows"]["pid"]["wall_median_s"]
+        table[name] = {**a, "x_pid": ra, "previous": b, "previous_x_pid": rb,
+                       "speedup": b["wall_median_s"] / a["wall_median_s"]}  # fmt: skip
+        print(f"| {name} | {1e3 * a['wall_median_s']:.2f} | {1e3 * a['cpu_s']:.2f} | {ra:.2f} | "
+              f"{1e3 * b['wall_median_s']:.2f} | {rb:.2f} | "
+              f"{b['wall_median_s'] / a['wall_median_s']:.2f} |")  # fmt: skip
+    out = {
+        "provenance": {"commit": _commit(), "previous": args.previous,
+                       "script": "scripts/bench_delta.py --structures", "date_utc":
+                       time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+                       "load": os.getloadavg()[0], "cpus": os.cpu_count()},
+        "n": n, "rows": table,
+    }  # fmt: skip
+    path = ROOT / args.out
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(out, indent=1))
+    print(f"wrote {path}")
 
 
 def worker_rss(n: int) -> dict:
@@ -156,11 +264,15 @@ def main() -> None:
     ap.add_argument("--pure-horizon", type=float, default=0.7)
     ap.add_argument("--rss-n", type=int, default=1000)
     ap.add_argument("--out", default="results/bench_delta_round2.json")
+    ap.add_argument("--structures", type=int, help="structures table at N rows (docstring)")
+    ap.add_argument("--repeats", type=int, default=3, help="timed repeats (--structures)")
     ap.add_argument("--worker", nargs="+", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.worker:
         kind, *rest = args.worker
-        if kind == "steps":
+        if kind == "structures":
+            out = worker_structures(int(rest[0]), int(rest[1]))
+        elif kind == "steps":
             out = worker_steps([int(v) for v in rest])
         elif kind == "rss":
             out = worker_rss(int(rest[0]))
@@ -169,6 +281,11 @@ def main() -> None:
         print(json.dumps(out))
         return
 
+    if args.structures:
+        if args.out == ap.get_default("out"):
+            args.out = "results/bench_delta_structures.json"
+        structures_main(args)
+        return
     from bench_machine import matmul_gflops
 
     load0 = os.getloadavg()[0]

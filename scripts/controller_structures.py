@@ -70,8 +70,7 @@ def monje_table() -> None:
 def delta_robust() -> None:
     from pidgym.systems.delta.robot import stack_params
     from pidgym.systems.delta.scenarios import make_scenario
-    from pidgym.systems.delta.simulate import simulate_delta
-    from pidgym.systems.delta.structure_loop import simulate_delta_structure
+    from pidgym.systems.delta.simulate import simulate_delta, simulate_delta_structure
 
     sc = make_scenario("robust")
     pv = stack_params([sc.plant], 1)

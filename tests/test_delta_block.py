@@ -3,7 +3,7 @@ time series only on request, memory flat in the batch size.
 
 Independent facts: the C library's ``sin``/``cos`` (``math``), numpy's own
 ``default_rng(seed).uniform`` stream, the previous one-row-at-a-time kernel
-(:func:`pidgym.systems.delta.simulate.simulate_delta_scalar`, pre-drawn noise) and the numpy metrics.
+(``scripts/delta_row_kernels.py``, pre-drawn noise) and the numpy metrics.
 """
 
 from __future__ import annotations
@@ -25,6 +25,9 @@ from pidgym.systems.delta.noise import pcg64_states, pcg64_uniform
 from pidgym.systems.delta.path import Waypoints
 from pidgym.systems.delta.robot import DeltaParams, stack_params
 from pidgym.systems.delta.scenarios import make_scenario
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.dirname(__file__)), "scripts"))
+import delta_row_kernels as previous  # noqa: E402
 
 PATH = Waypoints(
     times=[0.0, 0.1, 0.2], points=[[0.0, 0.0, -0.508], [0.04, 0.0, -0.58], [0.0, 0.03, -0.55]]
@@ -92,7 +95,7 @@ def test_block_kernel_equals_the_previous_row_kernel(over):
     sc = make_scenario("robust", waypoints=PATH, disturbance_window=(0.05, 0.15), **over)
     g = gains_from_vectors(X)
     seeds = np.arange(20, 20 + len(X))
-    old = sd.simulate_delta_scalar(g, sc, seeds, parallel=False)
+    old = previous.simulate_delta_scalar(g, sc, seeds)
     pv = stack_params(sc.plant, len(X))
     ref_metrics = old.tracking_metrics(pv)
     for parallel in (False, True):
@@ -160,31 +163,37 @@ def test_peak_memory_is_flat_in_the_batch_size():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("which", ["_accel_stage", "_control_block"])
+@pytest.mark.parametrize("which", ["_accel_stage", "control_block"])
 def test_row_loops_are_packed_simd(which):
     """The forward-dynamics loop of the RK4 stages (``_accel_stage``) and the control-step
-    loop over a block's rows compile to packed double-precision vector code (``<4 x double>``
-    or wider in the optimised LLVM IR): the flat work array with compile-time offsets leaves
-    LLVM's loop vectoriser no alias check and no branch or call in the way. Skipped where the
-    CPU has no AVX2."""
+    loops over a block's rows compile to packed double-precision vector code (``<4 x double>``
+    or wider in the optimised LLVM IR): the flat work array leaves LLVM's loop vectoriser no
+    branch or call in the way. Skipped where the CPU has no AVX2."""
     with open("/proc/cpuinfo") as fh:
         if "avx2" not in fh.read():
             pytest.skip("no AVX2")
     import numba
 
+    from pidgym.sim import linear_law
     from pidgym.systems.delta import block_control as delta_block_control
     from pidgym.systems.delta import block_layout as lay
     from pidgym.systems.delta import block_rk4 as delta_block_rk4
+    from pidgym.systems.delta.block import DeltaBlockOutputs, DeltaBlockSettings
 
     mod = delta_block_rk4 if which == "_accel_stage" else delta_block_control
     fn = numba.njit(error_model="numpy")(getattr(mod, which).py_func)
-    W = np.ones(lay.NW * lay.BLK)
+    nx, width = 2, linear_law.law_layout(2).width
+    W = np.ones(lay.law_rows(nx, width)[-1] * lay.BLK)
     if which == "_accel_stage":
         fn(W, lay.BLK)
     else:
-        z = np.zeros((2, 3))
+        sc = make_scenario("nominal", waypoints=PATH)
+        _, inp, num = sd.block_inputs([sc], 1, 0)
+        cfg = DeltaBlockSettings(want_log=False, observer=True, **num)
         e = np.zeros((0, 0, 3))
-        fn(0, lay.BLK, W, np.zeros((8, lay.BLK), np.uint64), False, z, z, z, 0, 1.0, 0, False, e, e)
+        out = DeltaBlockOutputs(np.zeros((1, 8, 3)), np.zeros(1, np.int64), e, e)
+        fn(1, lay.BLK, W, np.zeros((8, lay.BLK), np.uint64), False, nx, width, True, inp, cfg,
+           0, out)  # fmt: skip
     ir = "\n".join(fn.inspect_llvm().values())
     widths = [int(w) for w in re.findall(r"<(\d+) x double>", ir)]
     assert widths and max(widths) >= 4

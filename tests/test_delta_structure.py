@@ -9,8 +9,7 @@ from pidgym.controllers.pid import PAPER_GAINS, PIDGains
 from pidgym.errors import ConfigError
 from pidgym.systems.delta.robot import stack_params
 from pidgym.systems.delta.scenarios import make_scenario
-from pidgym.systems.delta.simulate import simulate_delta
-from pidgym.systems.delta.structure_loop import simulate_delta_structure
+from pidgym.systems.delta.simulate import simulate_delta, simulate_delta_structure
 
 KP, KI, KD = (float(np.ravel(a)[0]) for a in (PAPER_GAINS.kp, PAPER_GAINS.ki, PAPER_GAINS.kd))
 UNSTABLE = [1e4, 1e4 / 0.01, 1.0, 1e4 * 1e-4, 1.0]  # Routh-unstable PID as a FOPID row
@@ -98,7 +97,7 @@ import json, sys
 import numpy as np
 from pidgym import jit
 from pidgym.systems.delta.scenarios import make_scenario
-from pidgym.systems.delta.structure_loop import simulate_delta_structure
+from pidgym.systems.delta.simulate import simulate_delta_structure
 from pidgym.systems.delta.path import Waypoints
 
 wp = Waypoints.from_array(np.array([[0.0, 0.0, 0.0, -0.508], [0.15, 0.05, 0.0, -0.56]]))
@@ -146,9 +145,9 @@ def test_compiled_structure_loop_equals_the_plain_numpy_reference():
 
 
 def test_achieved_command_inverts_the_computed_torque():
+    from pidgym.systems.delta.block_control import achieved_command_s
     from pidgym.systems.delta.computed_torque import ctc_row
-    from pidgym.systems.delta.robot import DeltaParams
-    from pidgym.systems.delta.structure_loop import achieved_command_row
+    from pidgym.systems.delta.robot import DeltaParams, dynamics_terms_k
 
     pv = stack_params([DeltaParams.table_i()], 1)
     rng = np.random.default_rng(5)
@@ -157,7 +156,10 @@ def test_achieved_command_inverts_the_computed_torque():
         v = rng.uniform(-2, 2, 3)
         u = rng.uniform(-300, 300, 3)
         tau = ctc_row(pv, 0, *q, *v, *u)
-        np.testing.assert_allclose(achieved_command_row(pv, *q, *v, *tau), u, rtol=1e-9, atol=1e-9)
+        M, c, N = dynamics_terms_k(q[None], v[None], pv)
+        terms = (M[0, 0, 0], M[0, 0, 1], M[0, 0, 2], M[0, 1, 1], M[0, 1, 2], M[0, 2, 2])
+        got = achieved_command_s(*terms, *c[0], *N[0], *tau)
+        np.testing.assert_allclose(got, u, rtol=1e-9, atol=1e-9)
 
 
 def test_adrc_under_torque_saturation_stays_bounded(short_path):

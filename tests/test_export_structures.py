@@ -1,17 +1,17 @@
 """Exported FOPID, 2-DOF PID and ADRC run the Delta closed loop like ``simulate_delta_structure``.
 
 A Python driver steps the *same* plant sample by sample with the kernels that
-:func:`pidgym.systems.delta.structure_loop.simulate_structure_row_k` inlines (``ctc_row``, ``_rk4_row``,
-``_clip_row``, ``achieved_command_row``, ``disturbance_table_k``, ``draw_noise``), the
-controller being pluggable and called in the exported calling sequence::
+the previous one-row structure kernel inlined (``ctc_row``, ``_rk4_row``, ``_clip_row``,
+``achieved_command_row`` of ``scripts/delta_row_kernels.py``, ``disturbance_table_k``,
+``draw_noise``), the controller being pluggable and called in the exported calling sequence::
 
     u = step(inputs)          # inputs: the controller's subset of [e, r, r_dot, y] per joint
     u_cmd = ff * theta_dd_d + u;  tau = computed torque(u_cmd)
     feedback(w)               # w = u_cmd, or what the clipped torques realise (saturation)
     report(tau)               # unsaturated (applied) torque for the anti-windup
 
-1. pidgym's own structure step (the simulator's ``_ctrl_init``/``_ctrl_output``/
-   ``_ctrl_update`` kernels on ``structure.discretize``'s matrices): the driver reproduces
+1. pidgym's own structure step (the simulator's law, :mod:`pidgym.sim.linear_law`, on
+   ``structure.discretize``'s matrices): the driver reproduces
    ``simulate_delta_structure``'s θ/τ logs, so it is a faithful copy of the compiled loop;
 2. the generated C (``cc -std=c99 -Wall -Wextra -Werror -pedantic``, through ctypes) and the
    generated Python module, built by :func:`pidgym.controllers.export.structure_controller`.
@@ -27,6 +27,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,21 +44,23 @@ from pidgym.controllers.export.api import record_structure
 from pidgym.controllers.structure_base import INPUTS
 from pidgym.controllers.structures import get_structure
 from pidgym.errors import ConfigError
+from pidgym.sim.linear_law import law_init_k, law_output_k, law_update_k, pack_linear_law
 from pidgym.systems.delta.computed_torque import ctc_row
 from pidgym.systems.delta.dynamics import _clip_row
 from pidgym.systems.delta.episode import delta_episode_cost, episode_metrics
 from pidgym.systems.delta.path import Waypoints
 from pidgym.systems.delta.robot import I_TAU, stack_params
 from pidgym.systems.delta.scenarios import make_scenario
-from pidgym.systems.delta.simulate import DeltaRun, disturbance_table_k, draw_noise, reference_for
-from pidgym.systems.delta.structure_loop import (
-    _ctrl_init,
-    _ctrl_output,
-    _ctrl_update,
-    _per_joint,
-    achieved_command_row,
+from pidgym.systems.delta.simulate import (
+    DeltaRun,
+    disturbance_table_k,
+    draw_noise,
+    reference_for,
     simulate_delta_structure,
 )
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "scripts"))
+from delta_row_kernels import achieved_command_row  # noqa: E402  (the previous kernel's)
 
 RTOL = 1e-9
 SEED = 11
@@ -87,7 +91,7 @@ def _cost(run: DeltaRun, sc) -> float:
 # ----------------------------------------------------------------------------- driver
 def drive(controller, scenario, seed: int, achieved: bool = True) -> DeltaRun:
     """Step the Delta loop of ``scenario`` with ``controller`` (module docstring); mirrors
-    :func:`pidgym.systems.delta.structure_loop.simulate_structure_row_k` line by line.
+    the previous one-row structure kernel (``scripts/delta_row_kernels.py``) line by line.
     ``achieved=False`` feeds back the unclipped ``u_cmd`` even while a torque saturates."""
     ref = reference_for(scenario)
     nt = len(ref)
@@ -143,41 +147,37 @@ def drive(controller, scenario, seed: int, achieved: bool = True) -> DeltaRun:
 
 
 class StructureStep:
-    """pidgym's own structure step: the simulator's kernels on ``discretize``'s matrices, the
-    freeze flags set by the simulation's clamping rule."""
+    """pidgym's own structure step: the simulator's law (:mod:`pidgym.sim.linear_law`) on
+    ``discretize``'s matrices, the freeze flags set by the simulation's clamping rule."""
 
     def __init__(self, structure, params: dict, scenario) -> None:
         P = np.array([[params[n] for n in structure.names]])
-        dc = structure.discretize(P, float(scenario.ts))
-        self.m = tuple(_per_joint(a) for a in (dc.ad, dc.bd, dc.bu, dc.cd, dc.dd, dc.integrator))
-        self.init = _per_joint(dc.init_matrix)
-        self.x = np.zeros((3, dc.nx))
-        self.tmp = np.zeros(dc.nx)
+        law = pack_linear_law(structure.discretize(P, float(scenario.ts)), channels=3)
+        self.coef, self.nx = law.coef, law.layout.nx
+        self.x = np.zeros((1, 3, self.nx))
         self.lim = float(stack_params(scenario.plant, 1)[0, I_TAU])
-        self.freeze = [0.0, 0.0, 0.0]
+        self.freeze = np.zeros((1, 3))
         self.first = True
 
     def step(self, inputs):
-        ad, bd, bu, cd, dd, _ = self.m
+        self.v = np.array([inputs], dtype=float)
         if self.first:
-            for j in range(3):
-                _ctrl_init(self.init, self.x, 0, j, *inputs[j])
+            law_init_k(self.coef, self.nx, self.x, self.v)
             self.first = False
-        self.inputs = inputs
-        return [_ctrl_output(ad, bd, bu, cd, dd, self.x, 0, j, *inputs[j]) for j in range(3)]
+        return list(law_output_k(self.coef, self.nx, self.x, self.v)[0])
 
     def feedback(self, w):
-        ad, bd, bu, _, _, integ = self.m
-        for j in range(3):
-            _ctrl_update(
-                ad, bd, bu, integ, self.x, self.tmp, 0, j, *self.inputs[j], w[j], self.freeze[j]
-            )
+        law_update_k(self.coef, self.nx, self.x, self.v, np.array([w], dtype=float), self.freeze)
 
     def report(self, tau, e):
-        self.freeze = [
-            1.0 if abs(t) >= self.lim and t * ej > 0.0 else 0.0
-            for t, ej in zip(tau, e, strict=True)
-        ]
+        self.freeze = np.array(
+            [
+                [
+                    1.0 if abs(t) >= self.lim and t * ej > 0.0 else 0.0
+                    for t, ej in zip(tau, e, strict=True)
+                ]
+            ]
+        )
 
 
 class Exported:

@@ -33,6 +33,7 @@ from hypothesis import strategies as st
 
 from pidgym.systems.delta import robot as dp
 
+_SCRIPTS = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "scripts")
 _SCRIPT = textwrap.dedent(
     """
     import json, sys
@@ -45,6 +46,8 @@ _SCRIPT = textwrap.dedent(
     from pidgym.systems.delta.episode import numpy_tracking_metrics
     from pidgym.systems.delta import simulate as sd
     from pidgym.systems.delta.path import Waypoints
+    sys.path.insert(0, "SCRIPTS_DIR")
+    import delta_row_kernels as previous
 
     out = {"compiled": jit.is_compiled()}
 
@@ -113,7 +116,7 @@ _SCRIPT = textwrap.dedent(
                 and np.array_equal(par.tau, run.tau, equal_nan=True)
                 and np.array_equal(par.div_step, run.div_step)
             )
-            old = sd.simulate_delta_scalar(g, sc, seeds, parallel=False)
+            old = previous.simulate_delta_scalar(g, sc, seeds)
             out[f"{name}_scalar_bitwise"] = bool(
                 np.array_equal(old.theta, run.theta, equal_nan=True)
                 and np.array_equal(old.tau, run.tau, equal_nan=True)
@@ -147,7 +150,11 @@ def _run(pure: bool) -> dict:
     env = dict(os.environ)
     env["PIDGYM_PURE_NUMPY"] = "1" if pure else "0"
     res = subprocess.run(
-        [sys.executable, "-c", _SCRIPT], env=env, capture_output=True, text=True, timeout=600
+        [sys.executable, "-c", _SCRIPT.replace("SCRIPTS_DIR", _SCRIPTS)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert res.returncode == 0, res.stderr[-4000:]
     return json.loads(res.stdout)
@@ -276,7 +283,7 @@ _CACHE_SCRIPT = textwrap.dedent(
     one.tracking_metrics(stack_params(sc.plant, 1))  # one row: serial
     out = {"aware": jit.DEPENDENCY_AWARE_CACHE}
     from pidgym.systems.delta import block as db
-    KERNELS = ("simulate_blocks_k", "simulate_blocks_parallel_k", "tracking_metrics_k",
+    KERNELS = ("run_blocks_k", "run_blocks_parallel_k", "tracking_metrics_k",
                "tracking_metrics_parallel_k")
     for name in KERNELS:
         st = getattr(db if "blocks" in name else sd, name).stats
@@ -287,8 +294,8 @@ _CACHE_SCRIPT = textwrap.dedent(
 
 
 _CACHED_KERNELS = (
-    "simulate_blocks_k",
-    "simulate_blocks_parallel_k",
+    "run_blocks_k",
+    "run_blocks_parallel_k",
     "tracking_metrics_k",
     "tracking_metrics_parallel_k",
 )

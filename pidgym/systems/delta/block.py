@@ -1,55 +1,59 @@
-"""Row-block kernel of the Delta closed loop: SIMD across rows, metrics and noise inside.
+"""The Delta closed loop: one row-block kernel for every controller structure and segment.
 
-The PID closed loop of :mod:`pidgym.systems.delta.simulate` (same per-sample body: measurement, filtered PID,
-computed torque, delay, anti-windup, saturation, RK4 with the torque held), run on a block of
-up to :data:`BLOCK_ROWS` rows at once. Layout (docs/performance.md, "Round 2"):
+The loop of :mod:`pidgym.systems.delta.simulate` (measurement, controller, computed torque,
+delay, anti-windup, saturation, RK4 with the torque held) run on blocks of up to
+:data:`BLOCK_ROWS` rows at once, the controller being any per-row discrete linear law
+(:mod:`pidgym.sim.linear_law`; the filtered PID is its two-state realisation). Layout
+(docs/performance.md, "Round 2"):
 
 * structure of arrays in one flat work array per block: variable ``m`` of row ``r`` at
-  ``W[m * BLK + r]`` with compile-time offsets (``OQ``, ``OS``, ... below), state, torques,
-  the rows' plant/model coefficients, PID coefficients and state, metric sums, flags;
-* the time loop outside, and per sample short loops over the block's rows (the control
-  step, the metrics, the RK4 stages) whose bodies are branch-free: divergence, NaN guards,
-  saturation and the quadrant of sin/cos are selects, sin/cos the polynomial
-  :func:`pidgym.sim.sincos.sincos`, the helpers inlined (:func:`pidgym.jit.inline_kernel`)
-  and reading their parameters as scalars (the ``*_s`` cores of
-  :mod:`pidgym.systems.delta.kinematics` and :mod:`pidgym.systems.delta.dynamics`).
-  LLVM compiles the forward-dynamics loop (:func:`pidgym.systems.delta.block_rk4._accel_stage`,
-  called by all four RK4 stages) and the control loop into packed ``<4 x double>`` code
-  (docs/performance.md, "Round 2: SIMD row blocks (Delta)");
+  ``W[m * BLK + r]`` (:mod:`pidgym.systems.delta.block_layout`): state, torques, the rows'
+  plant/model coefficients, metric sums, flags, then the laws' coefficients, states and
+  inputs;
+* the time loop outside, and per sample short loops over the block's rows whose bodies are
+  branch-free (the control sample :func:`~pidgym.systems.delta.block_control.control_block`,
+  the RK4 sub-step :func:`~pidgym.systems.delta.block_rk4.rk4_block`), compiled into packed
+  ``<4 x double>`` code;
 * a diverged row keeps being computed in its lane but is masked out of the logs and metrics;
   the block stops when all of its rows diverged;
-* the tracking metrics (those of :func:`pidgym.systems.delta.metrics.tracking_metrics_k`) are
-  accumulated in the time loop and the measurement noise is drawn in the loop from each row's
-  PCG64 stream (:mod:`pidgym.systems.delta.noise`, the same numbers as numpy's
-  ``default_rng(seed)``), so no ``(B, T, 3)`` array exists unless the time series are asked
-  for (``want_log``).
+* the tracking metrics are accumulated in the time loop and the measurement noise is drawn in
+  the loop from each row's PCG64 stream (the numbers of numpy's ``default_rng(seed)``), so no
+  ``(B, T, 3)`` array exists unless the time series are asked for.
 
-The layout of the block work array is in :mod:`pidgym.systems.delta.block_layout`, the RK4
-sub-step in :mod:`pidgym.systems.delta.block_rk4`, the control sample (with the metrics and the
-noise) in :mod:`pidgym.systems.delta.block_control`; this module holds the time loop of a block.
+**Segments.** The kernel advances samples ``k0 <= k < k1``; every variable of a block lives in
+its row of :attr:`DeltaBlockState.work` (and its noise streams in :attr:`~DeltaBlockState.rng`)
+between calls, and the laws' coefficients and the plant's are loaded at the start of each call.
+So an episode can be run in one call (``0, T``) or segment by segment with new controller
+coefficients or plant parameters per segment (gain scheduling, a payload picked up): with the
+same coefficients in every segment the result is the one-call run's, bit for bit.
 
-Blocks are independent: :func:`simulate_blocks_parallel_k` spreads them over the numba threads
-(``prange``), :func:`simulate_blocks_k` runs them on one; both give identical results.
+**Arguments** are named: :class:`DeltaBlockInputs` (the batch: references, parameters, noise,
+disturbance), :class:`DeltaBlockSettings` (numerical settings), :class:`DeltaBlockState` (the
+work arrays), :class:`DeltaBlockOutputs` (metrics, divergence, logs) and the packed laws
+``coef (B, 3, width)`` with their ``nx``.
+
+Blocks are independent: :func:`run_blocks_parallel_k` spreads them over the numba threads
+(``prange``), :func:`run_blocks_k` runs them on one; both give identical results.
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from pidgym.jit import kernel, parallel_kernel, prange
-from pidgym.systems.delta.block_control import _control_block
+from pidgym.sim.linear_law import law_load_block
+from pidgym.systems.delta.block_control import control_block
 from pidgym.systems.delta.block_layout import (
-    _NAN,
     BLK,
     BLOCK_ROWS,
     N_COEF,
-    NW,
+    NAN,
     OA,
     OAL,
     OAM,
-    OCF,
     ODV,
     OFF,
     OLIM,
@@ -58,153 +62,225 @@ from pidgym.systems.delta.block_layout import (
     OPM,
     OPP,
     OQ,
+    law_rows,
 )
-from pidgym.systems.delta.block_rk4 import _rk4_block
+from pidgym.systems.delta.block_rk4 import rk4_block
 from pidgym.systems.delta.dynamics import _dyn_coefficients
 from pidgym.systems.delta.params import I_TAU
 
-__all__ = ["BLOCK_ROWS", "simulate_blocks_k", "simulate_blocks_parallel_k"]
+__all__ = [
+    "BLOCK_ROWS",
+    "DeltaBlockInputs",
+    "DeltaBlockOutputs",
+    "DeltaBlockSettings",
+    "DeltaBlockState",
+    "run_blocks_k",
+    "run_blocks_parallel_k",
+]
 
 
-@kernel
-def _block_k(b0, nr, theta0, theta_dot0, ref_q, ref_qdd, ref_X, coef, pv_plant, pv_model,
-             noise_rad, rng, ff, amp, dist, ts, dt, substeps, delay_steps, threshold,
-             want_log, theta_log, tau_log, div_step, metrics):  # fmt: skip
-    """Simulate rows ``b0 .. b0 + nr − 1`` (one block, ``nr <= BLK``) over all samples;
-    writes their ``div_step``, ``metrics (·, 8, 3)`` and, when ``want_log``, the logs."""
-    nt = ref_q.shape[0]
-    W = np.zeros(NW * BLK)
-    rs = np.empty((8, nr), dtype=np.uint64)
-    noisy = False
-    for r in range(nr):
-        b = b0 + r
-        cp = _dyn_coefficients(pv_plant, b)
-        cm = _dyn_coefficients(pv_model, b)
-        for c in range(N_COEF):
-            W[(OPP + c) * BLK + r] = cp[c]
-            W[(OPM + c) * BLK + r] = cm[c]
-        W[OLIM * BLK + r] = pv_plant[b, I_TAU]
-        for j in range(3):
-            for c in range(7):
-                W[(OCF + 7 * j + c) * BLK + r] = coef[b, j, c]
-            W[(OQ + j) * BLK + r] = theta0[b, j]
-            W[(OQ + 3 + j) * BLK + r] = theta_dot0[b, j]
-            W[(OAM + j) * BLK + r] = amp[b, j]
-        for i in range(8):
-            rs[i, r] = rng[i, b]
-        W[OFF * BLK + r] = ff[b]
-        W[ONA * BLK + r] = noise_rad[b]
-        W[OAL * BLK + r] = 1.0
-        W[ODV * BLK + r] = -1.0
-        noisy = noisy or noise_rad[b] > 0.0
-    h = ts / substeps
-    for k in range(nt):
-        _control_block(k, nr, W, rs, noisy, ref_q, ref_qdd, ref_X, delay_steps, threshold, b0,
-                       want_log, theta_log, tau_log)  # fmt: skip
-        alive = 0.0
-        for r in range(nr):
-            alive += W[OAL * BLK + r]
-        if k == nt - 1 or alive == 0.0:
-            break
-        for s in range(substeps):
-            _rk4_block(W, nr, dist[k * substeps + s], h)
-    for r in range(nr):
-        b = b0 + r
-        dv = int(W[ODV * BLK + r])
-        div_step[b] = dv
-        n = nt if dv < 0 else dv
-        for j in range(3):
-            if n <= 0:
-                for i in range(8):
-                    metrics[b, i, j] = _NAN
-                continue
-            o = (OA + j) * BLK + r
-            f = (ONF + j) * BLK + r
-            metrics[b, 0, j] = math.sqrt(W[o] / n)
-            metrics[b, 1, j] = _NAN if W[f] > 0.0 else W[o + 3 * BLK]
-            metrics[b, 2, j] = math.sqrt(W[o + 6 * BLK] / n)
-            metrics[b, 3, j] = _NAN if W[f + 3 * BLK] > 0.0 else W[o + 9 * BLK]
-            metrics[b, 4, j] = W[o + 12 * BLK] * dt
-            metrics[b, 5, j] = W[o] * dt
-            metrics[b, 6, j] = _NAN if W[f + 6 * BLK] > 0.0 else W[o + 18 * BLK]
-            metrics[b, 7, j] = math.sqrt(W[o + 21 * BLK] / n)
+class DeltaBlockInputs(NamedTuple):
+    """The batch of ``B`` rows over ``T`` samples (all float64 unless noted).
 
-
-@kernel
-def simulate_blocks_k(theta0, theta_dot0, ref_q, ref_qdd, ref_X, coef, pv_plant, pv_model,
-                      noise_rad, rng, ff, amp, dist, ts, dt, substeps, delay_steps, threshold,
-                      want_log, block):  # fmt: skip
-    """Simulate ``B`` closed loops in blocks of ``block`` rows on one thread.
-
-    Parameters
+    Attributes
     ----------
     theta0, theta_dot0 : (B, 3)
         Initial joint angles (rad) and rates (rad/s).
-    ref_q, ref_qdd, ref_X : (T, 3)
-        Joint reference (rad, rad/s²) and Cartesian reference (m) at the control samples.
-    coef : (B, 3, 7)
-        Discrete PID coefficients (:meth:`DiscretePIDCoefficients.as_array`).
+    ref_q, ref_qd, ref_qdd, ref_x : (T, 3)
+        Joint reference (rad, rad/s, rad/s²) and Cartesian reference (m) at the samples.
     pv_plant, pv_model : (B, N_PARAMS)
-        Packed plant parameters and the CTC model's parameters.
+        Packed plant parameters (this segment's) and the CTC model's.
     noise_rad : (B,)
         Half-width ``a`` (rad) of the uniform measurement noise; 0 for none.
     rng : (8, B) uint64
-        PCG64 states (:func:`pidgym.systems.delta.noise.pcg64_states`) of the rows' noise streams.
-    ff : (B,); amp : (B, 3)
-        Feed-forward switch (1.0/0.0) and disturbance amplitudes (N·m).
-    dist : (n_steps, 3, 3)
+        Initial PCG64 states of the rows' noise streams
+        (:func:`pidgym.systems.delta.noise.pcg64_states`).
+    ff : (B,)
+        Feed-forward switch (1.0/0.0).
+    amp : (B, 3)
+        Disturbance amplitudes (N·m).
+    dist : (T · substeps, 3, 3)
         Unit disturbance sines (:func:`pidgym.systems.delta.rk4.disturbance_table_k`).
-    ts, dt : float
-        Control period (s) and the metrics' sample spacing (s). ``substeps``: RK4 steps per
-        period; ``delay_steps``: 0 or 1; ``threshold``: divergence threshold (rad).
-    want_log : bool
-        Write the time series (else the returned logs have shape ``(0, 0, 3)``).
-    block : int
-        Rows per block (:data:`BLOCK_ROWS`).
+    """
 
-    Returns
-    -------
+    theta0: np.ndarray
+    theta_dot0: np.ndarray
+    ref_q: np.ndarray
+    ref_qd: np.ndarray
+    ref_qdd: np.ndarray
+    ref_x: np.ndarray
+    pv_plant: np.ndarray
+    pv_model: np.ndarray
+    noise_rad: np.ndarray
+    rng: np.ndarray
+    ff: np.ndarray
+    amp: np.ndarray
+    dist: np.ndarray
+
+
+class DeltaBlockSettings(NamedTuple):
+    """Numerical settings shared by the rows.
+
+    Attributes
+    ----------
+    ts : float
+        Control period (s).
+    dt : float
+        The metrics' sample spacing (s).
+    substeps : int
+        RK4 steps per control period.
+    delay_steps : int
+        0, or 1 (the torque computed at ``k`` is applied from ``k + 1``).
+    threshold : float
+        Divergence threshold on ``|θd − θ|`` (rad).
+    want_log : bool
+        Write the time series into :attr:`DeltaBlockOutputs.theta_log` / ``tau_log``.
+    observer : bool
+        Some law has an ``u_cmd`` input (``Bu != 0``, e.g. ADRC's ESO).
+    """
+
+    ts: float
+    dt: float
+    substeps: int
+    delay_steps: int
+    threshold: float
+    want_log: bool
+    observer: bool
+
+
+class DeltaBlockState(NamedTuple):
+    """Every variable of every block between calls.
+
+    Attributes
+    ----------
+    work : (n_blocks, nw * BLK) float64
+        The blocks' work arrays (:mod:`pidgym.systems.delta.block_layout`), zero before the
+        first sample.
+    rng : (n_blocks, 8, BLK) uint64
+        The blocks' PCG64 states (copied from :attr:`DeltaBlockInputs.rng` at sample 0).
+    """
+
+    work: np.ndarray
+    rng: np.ndarray
+
+
+class DeltaBlockOutputs(NamedTuple):
+    """What a call writes.
+
+    Attributes
+    ----------
     metrics : (B, 8, 3)
-        The metrics of :data:`pidgym.systems.delta.metrics.METRIC_NAMES` over the samples before
-        divergence.
+        The metrics of :data:`pidgym.systems.delta.metrics.METRIC_NAMES` over the samples
+        simulated so far before divergence (NaN for a row that diverged at sample 0).
     div_step : (B,) int64
         Sample at which the row diverged, −1 if it did not.
-    theta_log, tau_log : (B, T, 3) or (0, 0, 3)
-        Joint angles (rad) and applied torques (N·m) at the samples, NaN from divergence on.
+    theta_log, tau_log : (B, T, 3), or (0, 0, 3) without logs
+        Joint angles (rad) and applied torques (N·m) at the samples (NaN from divergence
+        on; pre-filled with NaN).
     """
-    nb = theta0.shape[0]
-    nt = ref_q.shape[0]
-    nl = nb if want_log else 0
-    theta_log = np.full((nl, nt if want_log else 0, 3), np.nan)  # NaN after divergence
-    tau_log = np.full((nl, nt if want_log else 0, 3), np.nan)
-    div_step = np.empty(nb, dtype=np.int64)
-    metrics = np.empty((nb, 8, 3))
-    for ib in range((nb + block - 1) // block):
-        b0 = ib * block
-        _block_k(b0, min(block, nb - b0), theta0, theta_dot0, ref_q, ref_qdd, ref_X, coef,
-                 pv_plant, pv_model, noise_rad, rng, ff, amp, dist, ts, dt, substeps,
-                 delay_steps, threshold, want_log, theta_log, tau_log, div_step,
-                 metrics)  # fmt: skip
-    return metrics, div_step, theta_log, tau_log
+
+    metrics: np.ndarray
+    div_step: np.ndarray
+    theta_log: np.ndarray
+    tau_log: np.ndarray
+
+
+@kernel
+def _block_k(ib, k0, k1, coef, nx, inp, cfg, state, out):
+    """Advance block ``ib`` over the samples ``k0 <= k < k1`` (module docstring)."""
+    nb = inp.theta0.shape[0]
+    nt = inp.ref_q.shape[0]
+    b0 = ib * BLK
+    nr = min(BLK, nb - b0)
+    width = coef.shape[2]
+    W = state.work[ib]
+    rs = state.rng[ib]
+    oc = law_rows(nx, width)[0]
+    noisy = False
+    for r in range(nr):
+        b = b0 + r
+        if k0 == 0:
+            for j in range(3):
+                W[(OQ + j) * BLK + r] = inp.theta0[b, j]
+                W[(OQ + 3 + j) * BLK + r] = inp.theta_dot0[b, j]
+            for i in range(8):
+                rs[i, r] = inp.rng[i, b]
+            W[OAL * BLK + r] = 1.0
+            W[ODV * BLK + r] = -1.0
+        cp = _dyn_coefficients(inp.pv_plant, b)
+        cm = _dyn_coefficients(inp.pv_model, b)
+        for c in range(N_COEF):
+            W[(OPP + c) * BLK + r] = cp[c]
+            W[(OPM + c) * BLK + r] = cm[c]
+        W[OLIM * BLK + r] = inp.pv_plant[b, I_TAU]
+        for j in range(3):
+            W[(OAM + j) * BLK + r] = inp.amp[b, j]
+        W[OFF * BLK + r] = inp.ff[b]
+        W[ONA * BLK + r] = inp.noise_rad[b]
+        noisy = noisy or inp.noise_rad[b] > 0.0
+    for j in range(3):
+        law_load_block(W, BLK, coef, b0, nr, j, oc + j * width)
+    alive = 0.0
+    for r in range(nr):
+        alive += W[OAL * BLK + r]
+    h = cfg.ts / cfg.substeps
+    if alive > 0.0:
+        for k in range(k0, k1):
+            control_block(k, nr, W, rs, noisy, nx, width, cfg.observer, inp, cfg, b0, out)
+            alive = 0.0
+            for r in range(nr):
+                alive += W[OAL * BLK + r]
+            if k == nt - 1 or alive == 0.0:
+                break
+            for s in range(cfg.substeps):
+                rk4_block(W, nr, inp.dist[k * cfg.substeps + s], h)
+    for r in range(nr):
+        b = b0 + r
+        dv = int(W[ODV * BLK + r])
+        out.div_step[b] = dv
+        n = k1 if dv < 0 else dv
+        for j in range(3):
+            if n <= 0:
+                for i in range(8):
+                    out.metrics[b, i, j] = NAN
+                continue
+            o = (OA + j) * BLK + r
+            f = (ONF + j) * BLK + r
+            out.metrics[b, 0, j] = math.sqrt(W[o] / n)
+            out.metrics[b, 1, j] = NAN if W[f] > 0.0 else W[o + 3 * BLK]
+            out.metrics[b, 2, j] = math.sqrt(W[o + 6 * BLK] / n)
+            out.metrics[b, 3, j] = NAN if W[f + 3 * BLK] > 0.0 else W[o + 9 * BLK]
+            out.metrics[b, 4, j] = W[o + 12 * BLK] * cfg.dt
+            out.metrics[b, 5, j] = W[o] * cfg.dt
+            out.metrics[b, 6, j] = NAN if W[f + 6 * BLK] > 0.0 else W[o + 18 * BLK]
+            out.metrics[b, 7, j] = math.sqrt(W[o + 21 * BLK] / n)
+
+
+@kernel
+def run_blocks_k(k0, k1, coef, nx, inp, cfg, state, out):
+    """Advance every block over the samples ``k0 <= k < k1`` on one thread.
+
+    Parameters
+    ----------
+    k0, k1 : int
+        First and one-past-last sample (``0, T`` for a whole episode).
+    coef : (B, 3, width) float64
+        Each row's packed per-joint laws (:attr:`pidgym.sim.linear_law.LinearLaw.coef`).
+    nx : int
+        States per law.
+    inp : DeltaBlockInputs
+    cfg : DeltaBlockSettings
+    state : DeltaBlockState
+        Read and written.
+    out : DeltaBlockOutputs
+        Written (module docstring).
+    """
+    for ib in range(state.work.shape[0]):
+        _block_k(ib, k0, k1, coef, nx, inp, cfg, state, out)
 
 
 @parallel_kernel
-def simulate_blocks_parallel_k(theta0, theta_dot0, ref_q, ref_qdd, ref_X, coef, pv_plant,
-                               pv_model, noise_rad, rng, ff, amp, dist, ts, dt, substeps,
-                               delay_steps, threshold, want_log, block):  # fmt: skip
-    """:func:`simulate_blocks_k` with the blocks spread over the numba threads (``prange``);
-    identical results."""
-    nb = theta0.shape[0]
-    nt = ref_q.shape[0]
-    nl = nb if want_log else 0
-    theta_log = np.full((nl, nt if want_log else 0, 3), np.nan)  # NaN after divergence
-    tau_log = np.full((nl, nt if want_log else 0, 3), np.nan)
-    div_step = np.empty(nb, dtype=np.int64)
-    metrics = np.empty((nb, 8, 3))
-    for ib in prange((nb + block - 1) // block):
-        b0 = ib * block
-        _block_k(b0, min(block, nb - b0), theta0, theta_dot0, ref_q, ref_qdd, ref_X, coef,
-                 pv_plant, pv_model, noise_rad, rng, ff, amp, dist, ts, dt, substeps,
-                 delay_steps, threshold, want_log, theta_log, tau_log, div_step,
-                 metrics)  # fmt: skip
-    return metrics, div_step, theta_log, tau_log
+def run_blocks_parallel_k(k0, k1, coef, nx, inp, cfg, state, out):
+    """:func:`run_blocks_k` with the blocks spread over the numba threads; identical results."""
+    for ib in prange(state.work.shape[0]):
+        _block_k(ib, k0, k1, coef, nx, inp, cfg, state, out)

@@ -1,29 +1,46 @@
-"""One control sample of a Delta row block: measurement, PID, CTC, delay, saturation, metrics.
+"""One control sample of a Delta row block: measurement, controller, CTC, delay, saturation.
 
-:func:`_control_block` runs sample ``k`` on every row of a block's work array ``W``
-(:mod:`pidgym.systems.delta.block_layout`): the divergence test, the measurement with in-kernel
-PCG64 noise (:mod:`pidgym.systems.delta.noise`), the filtered PID (:func:`_pid_lane`), the
-computed torque (:func:`_ctc_lane`), the delay, anti-windup and saturation, the logs and the
-accumulation of the tracking metrics (:func:`_accumulate`). The loop bodies are branch-free,
-so the row loops vectorise (docs/performance.md, "Round 2b").
+:func:`control_block` runs sample ``k`` on every row of a block's work array ``W``
+(:mod:`pidgym.systems.delta.block_layout`):
+
+1. the divergence test, the measurement ``θm = θ + n_k`` with in-kernel PCG64 noise
+   (:mod:`pidgym.systems.delta.noise`) and each joint's input vector
+   ``v = [e, r, ṙ, y] = [θd − θm, θd, θ̇d, θm]``;
+2. each joint's discrete linear law (:mod:`pidgym.sim.linear_law`: the output
+   ``u = C x + D v``, at the first sample after ``x = X0 v``);
+3. ``u_cmd = ff·θ̈d + u``, the computed torque (eq. 18) with the model's terms at ``θm``, the
+   command fed to the laws (``u_cmd``, or for a law with an observer input while a torque
+   saturates and ``delay_steps = 0`` the command the clipped torques realise under the model,
+   ``M̂⁻¹(sat(τ) − Ĉθ̇ − N̂)``, :func:`achieved_command_s`), the delay, the anti-windup
+   flags for the next sample and the saturation;
+4. the law's state update (states with the hold mask kept where the joint's torque was
+   saturated at ``k − 1`` in the direction of its error: conditional integration);
+5. the logs and the accumulation of the tracking metrics (:func:`_accumulate`).
+
+The row loops are branch-free (selects), so they vectorise (docs/performance.md,
+"Round 2b"); the law steps are loops whose innermost loop runs over the block's rows.
 """
 
 from __future__ import annotations
 
 import math
 
-from pidgym.controllers.pid import pid_output_s, pid_update_s
 from pidgym.jit import inline_kernel, kernel
+from pidgym.sim.linear_law import (
+    N_INPUTS,
+    law_init_block,
+    law_output_block,
+    law_update_block,
+)
 from pidgym.systems.delta.block_layout import (
-    _NAN,
-    _RAD2DEG,
     BLK,
+    NAN,
     OA,
     OAL,
-    OCF,
     ODV,
     OFF,
     OFZ,
+    OFZN,
     OLIM,
     ON,
     ONA,
@@ -33,51 +50,84 @@ from pidgym.systems.delta.block_layout import (
     OPT,
     OQ,
     OS,
-    OST,
+    RAD2DEG,
+    law_rows,
 )
 from pidgym.systems.delta.computed_torque import ctc_from_terms
 from pidgym.systems.delta.dynamics import _clip_row, _dynamics_s
 from pidgym.systems.delta.kinematics import _fk_s
 from pidgym.systems.delta.noise import pcg64_uniform
 
-
-@inline_kernel
-def _pid_lane(W, r, j, e, fz):
-    """Filtered PID of joint ``j`` of row ``r`` (the arithmetic of
-    :func:`pidgym.controllers.pid.pid_joint_output_k` then :func:`pid_joint_update_k`): the
-    output ``u``; the state advances in place, the integrator held when ``fz != 0``."""
-    o = (OCF + 7 * j) * BLK + r
-    oe = (OST + 2 * j) * BLK + r
-    oi = oe + BLK
-    ef = W[oe]
-    ii = W[oi]
-    u = pid_output_s(W[o + 4 * BLK], W[o + 5 * BLK], W[o + 6 * BLK], ef, ii, e)
-    W[oe], W[oi] = pid_update_s(W[o], W[o + 1 * BLK], W[o + 2 * BLK], W[o + 3 * BLK], ef, ii, e, fz)
-    return u
+__all__ = ["achieved_command_s", "control_block"]
 
 
 @inline_kernel
-def _ctc_lane(W, r, th0, th1, th2, v0, v1, v2, u0, u1, u2):
-    """Computed torque of row ``r`` with the model coefficients at ``OPM`` (the arithmetic of
-    :func:`pidgym.systems.delta.computed_torque.ctc_row`), N·m."""
-    M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2 = _dynamics_s(
+def achieved_command_s(M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2, s0, s1, s2):
+    """The linearised command (rad/s², 3 joints) that the torques ``s`` (N·m) realise under
+    the CTC model whose terms are given (the inverse of eq. 18,
+    ``a = M̂⁻¹ (s − Ĉθ̇ − N̂)``), by Cramer's rule on the symmetric 3×3 ``M̂``."""
+    r0 = s0 - c0 - n0
+    r1 = s1 - c1 - n1
+    r2 = s2 - c2 - n2
+    k00 = M11 * M22 - M12 * M12
+    k01 = M02 * M12 - M01 * M22
+    k02 = M01 * M12 - M02 * M11
+    k11 = M00 * M22 - M02 * M02
+    k12 = M01 * M02 - M00 * M12
+    k22 = M00 * M11 - M01 * M01
+    det = M00 * k00 + M01 * k01 + M02 * k02
+    return (
+        (k00 * r0 + k01 * r1 + k02 * r2) / det,
+        (k01 * r0 + k11 * r1 + k12 * r2) / det,
+        (k02 * r0 + k12 * r1 + k22 * r2) / det,
+    )
+
+
+@inline_kernel
+def _model_terms(W, r, th0, th1, th2, v0, v1, v2):
+    """The CTC model's dynamics terms of row ``r`` (coefficients at ``OPM``)."""
+    return _dynamics_s(
         th0, th1, th2, v0, v1, v2,
         W[(OPM + 0) * BLK + r], W[(OPM + 1) * BLK + r], W[(OPM + 2) * BLK + r],
         W[(OPM + 3) * BLK + r], W[(OPM + 4) * BLK + r], W[(OPM + 5) * BLK + r],
         W[(OPM + 6) * BLK + r],
     )  # fmt: skip
-    return ctc_from_terms(M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2, u0, u1, u2)
 
 
 @kernel
-def _control_block(k, nr, W, rs, noisy, ref_q, ref_qdd, ref_X, delay_steps, threshold, b0,
-                   want_log, theta_log, tau_log):  # fmt: skip
-    """Sample ``k`` of every row of a block (work array ``W``): divergence test, measurement
-    (with in-kernel noise from the PCG64 states ``rs (8, nr)``), PID, CTC, delay, anti-windup,
-    saturation, logs and metric accumulation."""
-    rq0, rq1, rq2 = ref_q[k, 0], ref_q[k, 1], ref_q[k, 2]
-    ra0, ra1, ra2 = ref_qdd[k, 0], ref_qdd[k, 1], ref_qdd[k, 2]
-    rx0, rx1, rx2 = ref_X[k, 0], ref_X[k, 1], ref_X[k, 2]
+def control_block(k, nr, W, rs, noisy, nx, width, observer, inp, cfg, b0, out):
+    """Sample ``k`` of every row of a block (module docstring).
+
+    Parameters
+    ----------
+    k, nr : int
+        Sample index and rows in the block.
+    W : (nw * BLK,) float64
+        The block's work array (:mod:`pidgym.systems.delta.block_layout`).
+    rs : (8, BLK) uint64
+        The rows' PCG64 states (advanced when ``noisy``).
+    noisy : bool
+        Some row of the block has measurement noise.
+    nx, width : int
+        States and packed numbers of the laws (:func:`~pidgym.systems.delta.block_layout.law_rows`).
+    observer : bool
+        Some law has an ``u_cmd`` input (``Bu != 0``): feed it the realised command while a
+        torque saturates.
+    inp : DeltaBlockInputs
+        References (``ref_q``, ``ref_qd``, ``ref_qdd``, ``ref_x`` at row ``k``).
+    cfg : DeltaBlockSettings
+        ``delay_steps``, ``threshold``, ``want_log``.
+    b0 : int
+        Batch row of the block's first row.
+    out : DeltaBlockOutputs
+        ``theta_log``, ``tau_log`` written at ``[b0 + r, k]`` when ``cfg.want_log``.
+    """
+    oc, ox, ov, ou, ow, ot, _ = law_rows(nx, width)
+    rq0, rq1, rq2 = inp.ref_q[k, 0], inp.ref_q[k, 1], inp.ref_q[k, 2]
+    rd0, rd1, rd2 = inp.ref_qd[k, 0], inp.ref_qd[k, 1], inp.ref_qd[k, 2]
+    ra0, ra1, ra2 = inp.ref_qdd[k, 0], inp.ref_qdd[k, 1], inp.ref_qdd[k, 2]
+    rx0, rx1, rx2 = inp.ref_x[k, 0], inp.ref_x[k, 1], inp.ref_x[k, 2]
+    threshold = cfg.threshold
     fk = float(k)
     if noisy:  # a scalar loop: the integer PCG64 steps stay out of the vector loop
         for r in range(nr):
@@ -85,38 +135,83 @@ def _control_block(k, nr, W, rs, noisy, ref_q, ref_qdd, ref_X, delay_steps, thre
             W[(ON + 0) * BLK + r] = pcg64_uniform(rs, r, a)
             W[(ON + 1) * BLK + r] = pcg64_uniform(rs, r, a)
             W[(ON + 2) * BLK + r] = pcg64_uniform(rs, r, a)
-    delayed = delay_steps > 0
+    delayed = cfg.delay_steps > 0
     first = k == 0
+    # 1. divergence, measurement, the laws' inputs
     for r in range(nr):
         q0 = W[(OQ + 0) * BLK + r]
         q1 = W[(OQ + 1) * BLK + r]
         q2 = W[(OQ + 2) * BLK + r]
-        v0 = W[(OQ + 3) * BLK + r]
-        v1 = W[(OQ + 4) * BLK + r]
-        v2 = W[(OQ + 5) * BLK + r]
         ok = (
             (abs(rq0 - q0) <= threshold)
             & (abs(rq1 - q1) <= threshold)
             & (abs(rq2 - q2) <= threshold)
-            & math.isfinite(v0)
-            & math.isfinite(v1)
-            & math.isfinite(v2)
+            & math.isfinite(W[(OQ + 3) * BLK + r])
+            & math.isfinite(W[(OQ + 4) * BLK + r])
+            & math.isfinite(W[(OQ + 5) * BLK + r])
         )
         was = W[OAL * BLK + r] > 0.5
         W[ODV * BLK + r] = fk if (was & (not ok)) else W[ODV * BLK + r]
         W[OAL * BLK + r] = 1.0 if (was & ok) else 0.0
-        # measurement, PID (eq. 22), CTC input (eq. 21) and computed torque (eq. 18)
         m0 = q0 + W[(ON + 0) * BLK + r]
         m1 = q1 + W[(ON + 1) * BLK + r]
         m2 = q2 + W[(ON + 2) * BLK + r]
-        e0 = rq0 - m0
-        e1 = rq1 - m1
-        e2 = rq2 - m2
+        W[(ov + 0) * BLK + r] = rq0 - m0
+        W[(ov + 1) * BLK + r] = rq0
+        W[(ov + 2) * BLK + r] = rd0
+        W[(ov + 3) * BLK + r] = m0
+        W[(ov + 4) * BLK + r] = rq1 - m1
+        W[(ov + 5) * BLK + r] = rq1
+        W[(ov + 6) * BLK + r] = rd1
+        W[(ov + 7) * BLK + r] = m1
+        W[(ov + 8) * BLK + r] = rq2 - m2
+        W[(ov + 9) * BLK + r] = rq2
+        W[(ov + 10) * BLK + r] = rd2
+        W[(ov + 11) * BLK + r] = m2
+    # 2. the laws' outputs
+    for j in range(3):
+        ocj = oc + j * width
+        oxj = ox + j * nx
+        ovj = ov + j * N_INPUTS
+        if first:
+            law_init_block(W, BLK, nr, nx, N_INPUTS, ocj, oxj, ovj)
+        law_output_block(W, BLK, nr, nx, N_INPUTS, ocj, oxj, ovj, ou + j)
+    # 3. CTC input (eq. 21), computed torque (eq. 18), the laws' command, delay, saturation
+    feed_realised = observer & (not delayed)
+    for r in range(nr):
+        v0 = W[(OQ + 3) * BLK + r]
+        v1 = W[(OQ + 4) * BLK + r]
+        v2 = W[(OQ + 5) * BLK + r]
+        m0 = W[(ov + 3) * BLK + r]
+        m1 = W[(ov + 7) * BLK + r]
+        m2 = W[(ov + 11) * BLK + r]
+        e0 = W[(ov + 0) * BLK + r]
+        e1 = W[(ov + 4) * BLK + r]
+        e2 = W[(ov + 8) * BLK + r]
         ffr = W[OFF * BLK + r]
-        u0 = ffr * ra0 + _pid_lane(W, r, 0, e0, W[(OFZ + 0) * BLK + r])
-        u1 = ffr * ra1 + _pid_lane(W, r, 1, e1, W[(OFZ + 1) * BLK + r])
-        u2 = ffr * ra2 + _pid_lane(W, r, 2, e2, W[(OFZ + 2) * BLK + r])
-        t0, t1, t2 = _ctc_lane(W, r, m0, m1, m2, v0, v1, v2, u0, u1, u2)  # eq. 18
+        u0 = ffr * ra0 + W[(ou + 0) * BLK + r]
+        u1 = ffr * ra1 + W[(ou + 1) * BLK + r]
+        u2 = ffr * ra2 + W[(ou + 2) * BLK + r]
+        M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2 = _model_terms(
+            W, r, m0, m1, m2, v0, v1, v2
+        )
+        t0, t1, t2 = ctc_from_terms(
+            M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2, u0, u1, u2
+        )
+        lim = W[OLIM * BLK + r]
+        if feed_realised:
+            a0, a1, a2 = achieved_command_s(
+                M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2,
+                _clip_row(t0, lim), _clip_row(t1, lim), _clip_row(t2, lim),
+            )  # fmt: skip
+            sat = (abs(t0) > lim) | (abs(t1) > lim) | (abs(t2) > lim)
+            W[(ow + 0) * BLK + r] = a0 if sat else u0
+            W[(ow + 1) * BLK + r] = a1 if sat else u1
+            W[(ow + 2) * BLK + r] = a2 if sat else u2
+        else:
+            W[(ow + 0) * BLK + r] = u0
+            W[(ow + 1) * BLK + r] = u1
+            W[(ow + 2) * BLK + r] = u2
         # delay: the torque computed at k is applied from k + 1
         p0 = t0 if first else W[(OPT + 0) * BLK + r]
         p1 = t1 if first else W[(OPT + 1) * BLK + r]
@@ -127,14 +222,22 @@ def _control_block(k, nr, W, rs, noisy, ref_q, ref_qdd, ref_X, delay_steps, thre
         t0 = p0 if delayed else t0
         t1 = p1 if delayed else t1
         t2 = p2 if delayed else t2
-        lim = W[OLIM * BLK + r]
-        W[(OFZ + 0) * BLK + r] = 1.0 if ((abs(t0) >= lim) & (t0 * e0 > 0.0)) else 0.0
-        W[(OFZ + 1) * BLK + r] = 1.0 if ((abs(t1) >= lim) & (t1 * e1 > 0.0)) else 0.0
-        W[(OFZ + 2) * BLK + r] = 1.0 if ((abs(t2) >= lim) & (t2 * e2 > 0.0)) else 0.0
+        W[(OFZN + 0) * BLK + r] = 1.0 if ((abs(t0) >= lim) & (t0 * e0 > 0.0)) else 0.0
+        W[(OFZN + 1) * BLK + r] = 1.0 if ((abs(t1) >= lim) & (t1 * e1 > 0.0)) else 0.0
+        W[(OFZN + 2) * BLK + r] = 1.0 if ((abs(t2) >= lim) & (t2 * e2 > 0.0)) else 0.0
         W[(OS + 0) * BLK + r] = _clip_row(t0, lim)
         W[(OS + 1) * BLK + r] = _clip_row(t1, lim)
         W[(OS + 2) * BLK + r] = _clip_row(t2, lim)
-    # metrics (those of tracking_metrics_k) over the samples before divergence
+    # 4. the laws' state update with this sample's freeze flags, then the next sample's
+    for j in range(3):
+        law_update_block(
+            W, BLK, nr, nx, N_INPUTS, oc + j * width, ox + j * nx, ov + j * N_INPUTS, ow + j,
+            OFZ + j, ot,
+        )  # fmt: skip
+    for j in range(3):
+        for r in range(nr):
+            W[(OFZ + j) * BLK + r] = W[(OFZN + j) * BLK + r]
+    # 5. metrics (those of tracking_metrics_k) over the samples before divergence
     for r in range(nr):
         q0 = W[(OQ + 0) * BLK + r]
         q1 = W[(OQ + 1) * BLK + r]
@@ -143,16 +246,16 @@ def _control_block(k, nr, W, rs, noisy, ref_q, ref_qdd, ref_X, delay_steps, thre
         x, y, z = _fk_s(
             q0, q1, q2, W[(OPP + 0) * BLK + r], W[(OPP + 1) * BLK + r], W[(OPP + 2) * BLK + r]
         )
-        _accumulate(W, r, 0, w, _RAD2DEG * (rq0 - q0), 1e3 * (rx0 - x), W[(OS + 0) * BLK + r])
-        _accumulate(W, r, 1, w, _RAD2DEG * (rq1 - q1), 1e3 * (rx1 - y), W[(OS + 1) * BLK + r])
-        _accumulate(W, r, 2, w, _RAD2DEG * (rq2 - q2), 1e3 * (rx2 - z), W[(OS + 2) * BLK + r])
-    if want_log:
+        _accumulate(W, r, 0, w, RAD2DEG * (rq0 - q0), 1e3 * (rx0 - x), W[(OS + 0) * BLK + r])
+        _accumulate(W, r, 1, w, RAD2DEG * (rq1 - q1), 1e3 * (rx1 - y), W[(OS + 1) * BLK + r])
+        _accumulate(W, r, 2, w, RAD2DEG * (rq2 - q2), 1e3 * (rx2 - z), W[(OS + 2) * BLK + r])
+    if cfg.want_log:
         for r in range(nr):
             w = W[OAL * BLK + r] > 0.5
             b = b0 + r
             for j in range(3):
-                theta_log[b, k, j] = W[(OQ + j) * BLK + r] if w else _NAN
-                tau_log[b, k, j] = W[(OS + j) * BLK + r] if w else _NAN
+                out.theta_log[b, k, j] = W[(OQ + j) * BLK + r] if w else NAN
+                out.tau_log[b, k, j] = W[(OS + j) * BLK + r] if w else NAN
 
 
 @inline_kernel

@@ -2,8 +2,13 @@
 
 A block of at most :data:`BLK` rows keeps every variable in one flat work array ``W``,
 variable ``m`` of row ``r`` at ``W[m * BLK + r]`` (docs/performance.md, "Round 2b"). This
-module holds the block size, the row offsets ``OQ`` ... ``OOUT`` and the width ``NW``; the
-RK4 step on ``W`` is in :mod:`pidgym.systems.delta.block_rk4`, the control sample in
+module holds the block size, the row offsets of the plant part ``OQ`` ... ``OOUT`` (fixed
+at compile time, width :data:`NW_PLANT`) and :func:`law_rows`, the offsets of the controller
+part that follows it, which depend on the number of controller states ``nx``: the three
+joints' packed linear laws (:mod:`pidgym.sim.linear_law`), their states, inputs ``v``,
+outputs ``u``, the commands ``u_cmd`` the laws are fed and one scratch row per state.
+
+The RK4 step on ``W`` is in :mod:`pidgym.systems.delta.block_rk4`, the control sample in
 :mod:`pidgym.systems.delta.block_control`, the time loop in :mod:`pidgym.systems.delta.block`.
 """
 
@@ -11,19 +16,23 @@ from __future__ import annotations
 
 import math
 
+from pidgym.jit import inline_kernel
+from pidgym.sim.linear_law import N_INPUTS
+
 BLOCK_ROWS = 8
-"""Rows per block (largest ``block``): one AVX-512 vector of float64 (two AVX2 vectors)."""
+"""Rows per block: one AVX-512 vector of float64 (two AVX2 vectors)."""
 BLK = BLOCK_ROWS
 """Stride of the block work array ``W``: variable ``m`` of row ``r`` is ``W[m * BLK + r]``.
 One flat allocation and compile-time offsets let LLVM prove that a row loop's stores never
 overlap its loads (distances are multiples of ``BLK``), so it vectorises the loop without
 run-time alias checks (separate or 2-D arrays left these loops scalar)."""
 
-_RAD2DEG = 180.0 / math.pi
-_NAN = math.nan
-N_COEF = 7  # d, L1, L2, I_bti, m_p, m_pg g, k_arm (plants.delta_dynamics._dyn_coefficients)
+RAD2DEG = 180.0 / math.pi
+NAN = math.nan
+N_COEF = 7  # d, L1, L2, I_bti, m_p, m_pg g, k_arm (dynamics._dyn_coefficients)
+N_JOINTS = 3
 
-# rows of W (each BLK floats)
+# rows of W (each BLK floats): the plant part
 OQ = 0  # state θ (3) rad, θ̇ (3) rad/s
 OS = OQ + 6  # saturated motor torque (3) N·m
 OAM = OS + 3  # disturbance amplitudes (3) N·m
@@ -34,14 +43,31 @@ OLIM = OPM + N_COEF  # torque limit N·m
 OFF = OLIM + 1  # feed-forward switch
 ONA = OFF + 1  # noise half-width rad
 ON = ONA + 1  # this sample's noise (3) rad
-OCF = ON + 3  # PID coefficients, joint j coefficient c at OCF + 7 j + c
-OST = OCF + 21  # PID state, joint j: e_f at OST + 2 j, I at OST + 2 j + 1
-OFZ = OST + 6  # anti-windup freeze flags (3)
-OPT = OFZ + 3  # delayed torque (3)
+OFZ = ON + 3  # anti-windup freeze flags used at this sample (3)
+OFZN = OFZ + 3  # freeze flags for the next sample (3)
+OPT = OFZN + 3  # delayed torque (3)
 OAL = OPT + 3  # 1.0: row alive
 ODV = OAL + 1  # divergence sample (float), -1 if none
-OA = ODV + 1  # metric sums/maxima (24), see _accumulate
+OA = ODV + 1  # metric sums/maxima (24), see block_control._accumulate
 ONF = OA + 24  # NaN flags of the maxima (9)
 OIN = ONF + 9  # forward-dynamics input: θ (3), θ̇ (3), net torque (3)
 OOUT = OIN + 9  # forward-dynamics output θ̈ (3)
-NW = OOUT + 3
+NW_PLANT = OOUT + 3
+"""Rows of the plant part; the controller part starts here (:func:`law_rows`)."""
+
+
+@inline_kernel
+def law_rows(nx, width):
+    """Row offsets of the controller part for laws of ``nx`` states and ``width`` packed
+    numbers (:class:`pidgym.sim.linear_law.LawLayout`): ``(coef, x, v, u, w, scratch, nw)``.
+
+    Joint ``j``'s packed law is at ``coef + j width``, its states at ``x + j nx``, its inputs
+    ``v = [e, r, ṙ, y]`` at ``v + 4 j``, its output at ``u + j``, the command it is fed at
+    ``w + j``; ``scratch`` holds ``nx`` rows; ``nw`` is the width of ``W`` in rows."""
+    coef = NW_PLANT
+    x = coef + N_JOINTS * width
+    v = x + N_JOINTS * nx
+    u = v + N_JOINTS * N_INPUTS
+    w = u + N_JOINTS
+    scratch = w + N_JOINTS
+    return coef, x, v, u, w, scratch, scratch + nx

@@ -1,6 +1,6 @@
 """RK4 sub-step of a Delta row block, with one compiled forward-dynamics loop.
 
-:func:`_rk4_block` advances every row of a block's work array ``W``
+:func:`rk4_block` advances every row of a block's work array ``W``
 (:mod:`pidgym.systems.delta.block_layout`) by one RK4 step with the torque held, the arithmetic of
 the one-row step of :mod:`pidgym.systems.delta.rk4`; each of its four stages writes the stage
 input and calls :func:`_accel_stage`, the forward dynamics of every row in one straight-line
@@ -45,7 +45,7 @@ def _accel_stage(W, nr):
 
 
 @kernel
-def _rk4_block(W, nr, d, h):
+def rk4_block(W, nr, d, h):
     """RK4 sub-step of every row of a block in place (state at ``OQ``, saturated torque at
     ``OS``, amplitudes at ``OAM`` of the work array ``W (NW * BLK,)``); ``d (3, 3)`` unit
     sines at the stage times (joint on axis 1).

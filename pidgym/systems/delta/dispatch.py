@@ -5,7 +5,7 @@
 to one thread while another Python thread is inside a parallel kernel; :func:`_arg` passes
 every kernel argument as a writable C-contiguous float64 array (one numba signature per
 kernel). Used by :mod:`pidgym.systems.delta.simulate`, :mod:`pidgym.systems.delta.run`,
-:mod:`pidgym.systems.delta.batch` and :mod:`pidgym.systems.delta.structure_loop`.
+:mod:`pidgym.systems.delta.batch` and :mod:`pidgym.systems.delta.segment`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import numpy as np
 from pidgym.jit import is_compiled
 
 PARALLEL_MIN_ROWS = 2
-"""Batches of at least this many rows use :func:`~pidgym.systems.delta.row.simulate_parallel_k`
+"""Batches of at least this many rows use :func:`~pidgym.systems.delta.block.run_blocks_parallel_k`
 (all numba threads) when ``simulate_delta(parallel=None)``. A row costs milliseconds, the
 thread hand-off microseconds, so two rows already pay (docs/performance.md). numba splits the
 rows into one contiguous block per thread; rows that diverge early finish early, so a batch

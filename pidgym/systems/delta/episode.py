@@ -35,7 +35,7 @@ from pidgym.errors import ConfigError
 from pidgym.metrics import tracking
 from pidgym.optimizers.space import SearchSpace
 from pidgym.problems.batch import EpisodeBatch
-from pidgym.systems.delta.batch import _SHARED_FIELDS
+from pidgym.systems.delta.batch import SHARED_FIELDS
 from pidgym.systems.delta.monje import VIOLATION_NAMES, MonjeSpec, monje_evaluate
 from pidgym.systems.delta.robot import fk_k, stack_params
 from pidgym.systems.delta.scenarios import DeltaScenario
@@ -209,7 +209,7 @@ def delta_episode_cost(
 
 
 def _group_key(sc: DeltaScenario) -> tuple:
-    return tuple(getattr(sc, f) for f in _SHARED_FIELDS) + (id(sc.waypoints),)
+    return tuple(getattr(sc, f) for f in SHARED_FIELDS) + (id(sc.waypoints),)
 
 
 def evaluate_delta(
@@ -258,12 +258,12 @@ def evaluate_delta_structure(
     parameter rows ``P (n, k)``; frequency figures where Monje's specifications are defined
     for the structure (``pid``, ``pid2dof``, ``fopid``), else NaN with a reason."""
     from pidgym.systems.delta.monje_structures import monje_evaluate_structure
-    from pidgym.systems.delta.structure_loop import simulate_delta_structure
+    from pidgym.systems.delta.simulate import simulate_delta_structure
 
     P = np.atleast_2d(np.asarray(P, dtype=float))
 
     def simulate(idx: list[int], scs: list[DeltaScenario], seeds: np.ndarray) -> DeltaRun:
-        return simulate_delta_structure(structure, P[idx], scs, seeds)
+        return simulate_delta_structure(structure, P[idx], scs, seeds, series=keep_series)
 
     def frequency():
         return monje_evaluate_structure(structure, P, spec, float(contexts[0].ts))

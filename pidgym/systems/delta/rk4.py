@@ -1,11 +1,11 @@
 """RK4 step of the Delta plant and the disturbance sines at its stage times.
 
-The integration building blocks shared by the one-row Delta loop kernels
-(:mod:`pidgym.systems.delta.row`, :mod:`pidgym.systems.delta.segment`,
-:mod:`pidgym.systems.delta.structure_loop`): :func:`_rk4_row`, one allocation-free RK4 step of the
-rigid-body dynamics of one row (the scalar row helpers of :mod:`pidgym.systems.delta.dynamics`), and
-:func:`disturbance_table_k`, the unit disturbance sines ``sin(ω (t − t0))`` at the RK4 stage
-times of every sub-step, tabulated once per call because every row of a batch shares them.
+:func:`_rk4_row`, one allocation-free RK4 step of the rigid-body dynamics of one row (the
+scalar row helpers of :mod:`pidgym.systems.delta.dynamics`; the row-block kernel's
+:mod:`pidgym.systems.delta.block_rk4` performs the same arithmetic on blocks of rows, and the
+step-by-step test drivers call it), and :func:`disturbance_table_k`, the unit disturbance
+sines ``sin(ω (t − t0))`` at the RK4 stage times of every sub-step, tabulated once per call
+because every row of a batch shares them.
 """
 
 from __future__ import annotations

@@ -1,10 +1,10 @@
 """The raw result of a batch of Delta closed loops: :class:`DeltaRun`.
 
-Returned by :func:`pidgym.systems.delta.simulate.simulate_delta`, :func:`pidgym.systems.delta.simulate.simulate_delta_scalar`,
-:func:`pidgym.systems.delta.structure_loop.simulate_delta_structure` and the segment stepping of
-:mod:`pidgym.systems.delta.segment`: the shared reference, the time series (when kept), the
-divergence samples and the in-kernel metrics; :meth:`DeltaRun.tracking_metrics` computes the
-metrics from the time series (:func:`pidgym.systems.delta.metrics.tracking_metrics_k`).
+Returned by :func:`pidgym.systems.delta.simulate.simulate_delta` (and its structure and law
+forms) and the segment stepping of :mod:`pidgym.systems.delta.segment`: the shared
+reference, the time series (when kept), the divergence samples and the in-kernel metrics;
+:meth:`DeltaRun.tracking_metrics` computes the metrics from the time series
+(:func:`pidgym.systems.delta.metrics.tracking_metrics_k`).
 """
 
 from __future__ import annotations

@@ -40,14 +40,7 @@ from pidgym.problems.batch import EpisodeBatch
 from pidgym.systems.delta.episode import delta_episode_cost, episode_metrics, gains_from_vectors
 from pidgym.systems.delta.robot import stack_params
 from pidgym.systems.delta.scenarios import PickPlace, draw_pick_place
-from pidgym.systems.delta.segment import (
-    S_I,
-    S_Q,
-    S_V,
-    DeltaSegments,
-    move_boundaries,
-    period_boundaries,
-)
+from pidgym.systems.delta.segment import DeltaSegments, move_boundaries, period_boundaries
 
 OBS_DIM = 17
 _SCALE = np.array([1, 0.1, 1, 1, 1, 1, 10, 10, 10, 0.05, 0.05, 0.05, 1, 1, 1, 0.5, 1.0])
@@ -184,11 +177,10 @@ class DeltaEpisodes(SegmentedEpisodes):
         nxt = min(k, K - 1)
         raw[:, 1] = self.move_dist[nxt]
         raw[:, 2] = self.move_time[nxt]
-        st = sim.state
-        noise = sim._mid[1][:, n]
-        raw[:, 3:6] = np.rad2deg(ref.theta[n] - (st[:, S_Q : S_Q + 3] + noise))
-        raw[:, 6:9] = np.rad2deg(ref.theta_dot[n] - st[:, S_V : S_V + 3])
-        raw[:, 9:12] = st[:, S_I : S_I + 3]
+        q, v = sim.joint_state()
+        raw[:, 3:6] = np.rad2deg(ref.theta[n] - (q + sim.noise_at(k)))
+        raw[:, 6:9] = np.rad2deg(ref.theta_dot[n] - v)
+        raw[:, 9:12] = sim.integrator_state()
         if sim.sample > 0:
             lim = np.array([c.plant.torque_limit or 10.0 for c in self.contexts])[:, None]
             raw[:, 12:15] = sim.tau[:, sim.sample - 1] / lim

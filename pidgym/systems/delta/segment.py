@@ -1,223 +1,38 @@
 """Segment-wise stepping of the Delta closed loop (gain scheduling, pick-and-place).
 
-The one-shot kernel :func:`pidgym.systems.delta.row.simulate_row_k` keeps a row's state in scalars
-for the whole trajectory. :func:`segment_k` runs the *same* per-sample body over the samples
-``k0 <= k < k1`` only, loading the row's full state from ``state (B, N_SEG_STATE)`` and
-storing it back, so an episode can be advanced segment by segment with new controller
-coefficients (and a new plant, e.g. a payload picked up) per segment. The noise ``(B, T, 3)``
-and the disturbance table are those of the whole episode (indexed by the global sample), so
-with the same coefficients and plant in every segment the logs are bit-identical to the
-one-shot run (tests/test_schedule_delta.py).
+:class:`DeltaSegments` runs a batch of episodes segment by segment through the one row-block
+kernel of :mod:`pidgym.systems.delta.block`: each :meth:`~DeltaSegments.advance` call runs the
+samples ``k0 <= k < k1`` of the next segment with new controller coefficients (and a new plant,
+e.g. a payload picked up), every variable of the loop carried in the kernel's work arrays from
+one call to the next. The noise streams and the disturbance table are those of the whole
+episode (indexed by the global sample), so with the same coefficients and plant in every
+segment the logs are bit-identical to the one-call run of
+:func:`pidgym.systems.delta.simulate.simulate_delta` (tests/test_schedule_sim.py).
 
-State layout per row (:data:`N_SEG_STATE` = 18): ``θ`` (3, rad), ``θ̇`` (3, rad/s), PID
-filter state ``e_f`` (3) and integrator state ``I`` (3) of the discrete realisation
-(:mod:`pidgym.controllers.pid`), the anti-windup flags of the previous sample (3) and the
-torque computed at the previous sample (3, N·m; used with ``delay_steps = 1``).
+The controller is the filtered PID (:func:`pidgym.systems.delta.simulate.pid_law`, state
+:data:`PID_INTEGRATOR` of each joint's law is the integrator ``I``); gain changes are bumpless
+in the integral action (:func:`bumpless_integrator`).
 """
 
 from __future__ import annotations
 
-import math
+from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
-from pidgym.controllers.pid import pid_joint_step_k
-from pidgym.jit import kernel, parallel_kernel, prange
-from pidgym.systems.delta.computed_torque import ctc_row
-from pidgym.systems.delta.dynamics import _clip_row
-from pidgym.systems.delta.params import I_TAU
-from pidgym.systems.delta.rk4 import _rk4_row
+from pidgym.controllers.pid import PIDGains
+from pidgym.errors import ConfigError, ShapeError
+from pidgym.systems.delta.batch import as_rows3, block_inputs, draw_noise
+from pidgym.systems.delta.block import run_blocks_k, run_blocks_parallel_k
+from pidgym.systems.delta.block_layout import BLK, OQ, law_rows
+from pidgym.systems.delta.dispatch import _run_maybe_parallel
+from pidgym.systems.delta.run import DeltaRun
+from pidgym.systems.delta.simulate import block_outputs, block_settings, block_state, pid_law
 
-N_SEG_STATE = 18
-S_Q, S_V, S_EF, S_I, S_FZ, S_P = 0, 3, 6, 9, 12, 15
-
-
-@kernel
-def segment_row_k(
-    b,
-    k0,
-    k1,
-    state,
-    ref_q,
-    ref_qdd,
-    coef,
-    pv_plant,
-    pv_model,
-    noise,
-    ff,
-    amp,
-    dist,
-    ts,
-    substeps,
-    delay_steps,
-    threshold,
-    theta_log,
-    tau_log,
-    div_step,
-):
-    """Advance row ``b`` over the samples ``k0 <= k < k1`` (the loop body of
-    :func:`pidgym.systems.delta.row.simulate_row_k`), reading and writing ``state[b]``; a row that has
-    diverged (``div_step[b] >= 0``) is left alone."""
-    if div_step[b] >= 0:
-        return
-    nt = ref_q.shape[0]
-    pvp = pv_plant[b : b + 1]
-    pvm = pv_model[b : b + 1]
-    cf = coef[b : b + 1]
-    st = np.zeros((1, 3, 2))
-    for j in range(3):
-        st[0, j, 0] = state[b, S_EF + j]
-        st[0, j, 1] = state[b, S_I + j]
-    lim = pvp[0, I_TAU]
-    h = ts / substeps
-    a0 = amp[b, 0]
-    a1 = amp[b, 1]
-    a2 = amp[b, 2]
-    ffb = ff[b]
-    q0 = state[b, 0]
-    q1 = state[b, 1]
-    q2 = state[b, 2]
-    v0 = state[b, 3]
-    v1 = state[b, 4]
-    v2 = state[b, 5]
-    fz0 = state[b, S_FZ]
-    fz1 = state[b, S_FZ + 1]
-    fz2 = state[b, S_FZ + 2]
-    p0 = state[b, S_P]
-    p1 = state[b, S_P + 1]
-    p2 = state[b, S_P + 2]
-    for k in range(k0, k1):
-        if not (
-            abs(ref_q[k, 0] - q0) <= threshold
-            and abs(ref_q[k, 1] - q1) <= threshold
-            and abs(ref_q[k, 2] - q2) <= threshold
-            and math.isfinite(v0)
-            and math.isfinite(v1)
-            and math.isfinite(v2)
-        ):
-            div_step[b] = k
-            break
-        m0 = q0 + noise[b, k, 0]
-        m1 = q1 + noise[b, k, 1]
-        m2 = q2 + noise[b, k, 2]
-        e0 = ref_q[k, 0] - m0
-        e1 = ref_q[k, 1] - m1
-        e2 = ref_q[k, 2] - m2
-        u0 = ffb * ref_qdd[k, 0] + pid_joint_step_k(cf, st, 0, 0, e0, fz0)
-        u1 = ffb * ref_qdd[k, 1] + pid_joint_step_k(cf, st, 0, 1, e1, fz1)
-        u2 = ffb * ref_qdd[k, 2] + pid_joint_step_k(cf, st, 0, 2, e2, fz2)
-        t0, t1, t2 = ctc_row(pvm, 0, m0, m1, m2, v0, v1, v2, u0, u1, u2)
-        if delay_steps > 0:
-            if k == 0:
-                p0 = t0
-                p1 = t1
-                p2 = t2
-            t0, p0 = p0, t0
-            t1, p1 = p1, t1
-            t2, p2 = p2, t2
-        fz0 = 1.0 if (abs(t0) >= lim and t0 * e0 > 0.0) else 0.0
-        fz1 = 1.0 if (abs(t1) >= lim and t1 * e1 > 0.0) else 0.0
-        fz2 = 1.0 if (abs(t2) >= lim and t2 * e2 > 0.0) else 0.0
-        s0 = _clip_row(t0, lim)
-        s1 = _clip_row(t1, lim)
-        s2 = _clip_row(t2, lim)
-        theta_log[b, k, 0] = q0
-        theta_log[b, k, 1] = q1
-        theta_log[b, k, 2] = q2
-        tau_log[b, k, 0] = s0
-        tau_log[b, k, 1] = s1
-        tau_log[b, k, 2] = s2
-        if k == nt - 1:
-            break
-        for s in range(substeps):
-            d = dist[k * substeps + s]
-            q0, q1, q2, v0, v1, v2 = _rk4_row(
-                pvp, q0, q1, q2, v0, v1, v2,
-                s0 + a0 * d[0, 0], s1 + a1 * d[0, 1], s2 + a2 * d[0, 2],
-                s0 + a0 * d[1, 0], s1 + a1 * d[1, 1], s2 + a2 * d[1, 2],
-                s0 + a0 * d[2, 0], s1 + a1 * d[2, 1], s2 + a2 * d[2, 2],
-                h,
-            )  # fmt: skip
-    state[b, 0] = q0
-    state[b, 1] = q1
-    state[b, 2] = q2
-    state[b, 3] = v0
-    state[b, 4] = v1
-    state[b, 5] = v2
-    for j in range(3):
-        state[b, S_EF + j] = st[0, j, 0]
-        state[b, S_I + j] = st[0, j, 1]
-    state[b, S_FZ] = fz0
-    state[b, S_FZ + 1] = fz1
-    state[b, S_FZ + 2] = fz2
-    state[b, S_P] = p0
-    state[b, S_P + 1] = p1
-    state[b, S_P + 2] = p2
-
-
-@parallel_kernel
-def segment_k(
-    k0,
-    k1,
-    state,
-    ref_q,
-    ref_qdd,
-    coef,
-    pv_plant,
-    pv_model,
-    noise,
-    ff,
-    amp,
-    dist,
-    ts,
-    substeps,
-    delay_steps,
-    threshold,
-    theta_log,
-    tau_log,
-    div_step,
-):
-    """Advance every row over the samples ``k0 <= k < k1`` in place (rows over the numba
-    threads). ``coef (B, 3, 7)`` and ``pv_plant (B, N_PARAMS)`` are this segment's; the other
-    arrays are the episode's (:func:`pidgym.systems.delta.batch.batch_arguments`); ``theta_log``,
-    ``tau_log (B, T, 3)`` (pre-filled with NaN) and ``div_step (B,)`` are written."""
-    for b in prange(state.shape[0]):
-        segment_row_k(
-            b,
-            k0,
-            k1,
-            state,
-            ref_q,
-            ref_qdd,
-            coef,
-            pv_plant,
-            pv_model,
-            noise,
-            ff,
-            amp,
-            dist,
-            ts,
-            substeps,
-            delay_steps,
-            threshold,
-            theta_log,
-            tau_log,
-            div_step,
-        )
-
-
-# =========================================================================================
-# Python driver
-# =========================================================================================
-from collections.abc import Sequence  # noqa: E402
-from dataclasses import replace  # noqa: E402
-
-from pidgym.controllers.pid import PIDGains, discretize  # noqa: E402
-from pidgym.errors import ConfigError, ShapeError  # noqa: E402
-from pidgym.systems.delta.batch import _as_rows3, batch_arguments  # noqa: E402
-from pidgym.systems.delta.dispatch import _arg  # noqa: E402
-from pidgym.systems.delta.rk4 import disturbance_table_k  # noqa: E402
-from pidgym.systems.delta.run import DeltaRun  # noqa: E402
+PID_INTEGRATOR = 1
+"""Index of the integrator state in each joint's PID law (the ``I`` of
+:mod:`pidgym.controllers.pid_discrete`)."""
 
 
 def move_boundaries(scenario, ts: float | None = None) -> np.ndarray:
@@ -262,9 +77,11 @@ class DeltaSegments:
         Per-row scenarios (sharing path and numerical settings, as for
         :func:`pidgym.systems.delta.simulate.simulate_delta`).
     noise_seeds : (B,) ints
-        Measurement-noise seeds (the whole episode's noise is drawn up front).
+        Measurement-noise seeds (each row's stream runs over the whole episode).
     boundaries : (K + 1,) ints
         Segment boundaries in samples, from 0 to ``T`` (:func:`move_boundaries`).
+    parallel : bool, optional
+        As :func:`pidgym.systems.delta.simulate.simulate_delta_law`.
 
     Gain changes are bumpless in the integral action: at a boundary the integrator state of
     every joint is rescaled by ``Ki_old / Ki_new`` so that the integral term ``Ki·I`` of the
@@ -274,12 +91,16 @@ class DeltaSegments:
     """
 
     def __init__(
-        self, scenarios: Sequence, noise_seeds: Sequence[int] | np.ndarray, boundaries
+        self,
+        scenarios: Sequence,
+        noise_seeds: Sequence[int] | np.ndarray,
+        boundaries,
+        parallel: bool | None = None,
     ) -> None:
         scenarios = list(scenarios)
         B = len(scenarios)
         self.scenarios = scenarios
-        ref, head, tail = batch_arguments(scenarios, B, noise_seeds)
+        ref, inp, numerical = block_inputs(scenarios, B, noise_seeds)
         T = len(ref)
         bnd = np.asarray(boundaries, dtype=np.int64)
         if bnd.ndim != 1 or bnd.size < 2 or bnd[0] != 0 or bnd[-1] != T or np.any(np.diff(bnd) < 1):
@@ -289,24 +110,19 @@ class DeltaSegments:
         self.reference = ref
         self.boundaries = bnd
         self.n_rows = B
-        theta0, theta_dot0, ref_q, _ref_qd, ref_qdd = head
-        (pv_plant, pv_model, noise, ff, amp, omega, t_on, t_off, shifted, ts, sub, delay, thr) = (
-            tail
-        )
-        self.pv_plant = pv_plant
-        self._fixed = (ref_q, ref_qdd)
-        self._mid = (pv_model, noise, ff, amp)
-        self._num = (ts, sub, delay, thr)
-        self._dist = disturbance_table_k(T, ts, sub, omega, t_on, t_off, shifted)
-        self.state = np.zeros((B, N_SEG_STATE))
-        self.state[:, S_Q : S_Q + 3] = theta0
-        self.state[:, S_V : S_V + 3] = theta_dot0
-        self.theta = np.full((B, T, 3), np.nan)
-        self.tau = np.full((B, T, 3), np.nan)
-        self.div_step = np.full(B, -1, dtype=np.int64)
+        self.pv_plant = inp.pv_plant
+        self._inp = inp
+        self._numerical = numerical
+        self._parallel = parallel
+        self.method = scenarios[0].pid_method
+        seeds = np.broadcast_to(np.asarray(noise_seeds, dtype=np.int64), (B,))
+        self._noise_at_boundaries = draw_noise(
+            np.array([sc.noise_deg for sc in scenarios]), seeds, T
+        )[:, np.minimum(bnd, T - 1)]
+        self._state = None
+        self._out = block_outputs(B, T, True)
         self.segment = 0
         self._ki: np.ndarray | None = None
-        self.method = scenarios[0].pid_method
 
     @property
     def n_segments(self) -> int:
@@ -318,6 +134,51 @@ class DeltaSegments:
         """Every segment has been simulated."""
         return self.segment >= self.n_segments
 
+    @property
+    def theta(self) -> np.ndarray:
+        """Joint angles ``(B, T, 3)`` (rad) logged so far (NaN not yet simulated/diverged)."""
+        return self._out.theta_log
+
+    @property
+    def tau(self) -> np.ndarray:
+        """Applied torques ``(B, T, 3)`` (N·m) logged so far."""
+        return self._out.tau_log
+
+    @property
+    def div_step(self) -> np.ndarray:
+        """``(B,)`` divergence samples, −1 for none."""
+        return self._out.div_step
+
+    def _rows(self, row: int) -> np.ndarray:
+        """Work-array row ``row`` of every batch row ``(B,)`` (a view)."""
+        w = self._state.work.reshape(self._state.work.shape[0], -1, BLK)
+        return w[:, row, :].reshape(-1)[: self.n_rows]
+
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """The plant's state at the next sample: ``θ (B, 3)`` rad and ``θ̇ (B, 3)`` rad/s
+        (the initial state before the first segment)."""
+        if self._state is None:
+            return self._inp.theta0.copy(), self._inp.theta_dot0.copy()
+        q = np.stack([self._rows(OQ + j) for j in range(3)], axis=1)
+        v = np.stack([self._rows(OQ + 3 + j) for j in range(3)], axis=1)
+        return q, v
+
+    def integrator_state(self) -> np.ndarray:
+        """The PID integrator states ``I (B, 3)`` (rad·s), zero before the first segment."""
+        if self._state is None:
+            return np.zeros((self.n_rows, 3))
+        ox, nx = self._x_rows()
+        return np.stack([self._rows(ox + j * nx + PID_INTEGRATOR) for j in range(3)], axis=1)
+
+    def noise_at(self, boundary: int) -> np.ndarray:
+        """The measurement noise ``(B, 3)`` (rad) at the sample of boundary ``boundary``
+        (the last sample for the final boundary)."""
+        return self._noise_at_boundaries[:, boundary]
+
+    def _x_rows(self) -> tuple[int, int]:
+        nx, width = self._layout
+        return law_rows(nx, width)[1], nx
+
     def advance(self, gains: PIDGains, pv_plant: np.ndarray | None = None) -> None:
         """Simulate the next segment with ``gains`` (``(B,)`` or ``(B, 3)`` PIDGains) and,
         optionally, this segment's plant parameters ``pv_plant (B, N_PARAMS)`` (e.g. with a
@@ -325,32 +186,25 @@ class DeltaSegments:
         if self.done:
             raise RuntimeError("every segment has been simulated; start a new episode")
         B = self.n_rows
-        g = _as_rows3(gains, B)
-        ki = np.asarray(g.ki, dtype=float)
+        ki = np.asarray(as_rows3(gains, B).ki, dtype=float)
+        law = pid_law(gains, B, self._numerical["ts"], self.method)
+        if self._state is None:
+            self._state = block_state(B, law)
+            self._layout = (law.layout.nx, law.layout.width)
+            self._cfg = block_settings(self._numerical, True, law)
         if self._ki is not None:
-            self.state[:, S_I : S_I + 3] = bumpless_integrator(
-                self.state[:, S_I : S_I + 3], self._ki, ki
-            )
+            ox, nx = self._x_rows()
+            for j in range(3):
+                x_i = self._rows(ox + j * nx + PID_INTEGRATOR)
+                x_i[:] = bumpless_integrator(x_i, self._ki[:, j], ki[:, j])
         self._ki = ki
-        coef = _arg(discretize(g, self._num[0], self.method).as_array(B, 3))
-        pv = self.pv_plant if pv_plant is None else _arg(pv_plant)
+        pv = self.pv_plant if pv_plant is None else np.ascontiguousarray(pv_plant, dtype=float)
         if pv.shape != self.pv_plant.shape:
             raise ShapeError(f"pv_plant must have shape {self.pv_plant.shape}, got {pv.shape}")
         k0, k1 = int(self.boundaries[self.segment]), int(self.boundaries[self.segment + 1])
-        segment_k(
-            k0,
-            k1,
-            self.state,
-            *self._fixed,
-            coef,
-            pv,
-            *self._mid,
-            self._dist,
-            *self._num,
-            self.theta,
-            self.tau,
-            self.div_step,
-        )
+        inp = self._inp._replace(pv_plant=pv)
+        args = (k0, k1, law.coef, law.layout.nx, inp, self._cfg, self._state, self._out)
+        _run_maybe_parallel(run_blocks_k, run_blocks_parallel_k, args, B, self._parallel)
         self.segment += 1
 
     @property
