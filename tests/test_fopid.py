@@ -193,5 +193,6 @@ def test_monje_dispatch_by_structure():
     assert isinstance(fo.phase_slope, np.ndarray)
     two = monje_evaluate_structure("pid2dof", [[PAPER[0], PAPER[1], PAPER[3], 0.5, 0.0]])
     np.testing.assert_allclose(two.phase_margin_deg, 55.02, atol=0.01)
-    with pytest.raises(ConfigError, match="adrc"):
-        monje_evaluate_structure("adrc", [[1.0, 50.0, 200.0]])
+    # any other structure (ADRC's linear equivalent here) from its own C(jω)
+    ad = monje_evaluate_structure("adrc", [[1.0, 50.0, 200.0]])
+    assert np.isfinite(ad.phase_margin_deg[0]) and ad.stable[0]

@@ -255,8 +255,8 @@ def evaluate_delta_structure(
     keep_series: bool = False,
 ) -> EpisodeBatch:
     """As :func:`evaluate_delta` for any controller structure (``pidgym.controllers``) with
-    parameter rows ``P (n, k)``; frequency figures where Monje's specifications are defined
-    for the structure (``pid``, ``pid2dof``, ``fopid``), else NaN with a reason."""
+    parameter rows ``P (n, k)``; the frequency figures from the structure's own ``C(jω)``
+    (:func:`pidgym.systems.delta.monje_structures.monje_evaluate_structure`)."""
     from pidgym.systems.delta.monje_structures import monje_evaluate_structure
     from pidgym.systems.delta.simulate import simulate_delta_structure
 
@@ -268,12 +268,8 @@ def evaluate_delta_structure(
     def frequency():
         return monje_evaluate_structure(structure, P, spec, float(contexts[0].ts))
 
-    freq = frequency if spec is not None and structure.name != "adrc" else None
-    batch = score_runs(simulate, contexts, noise_seeds, cost, freq, keep_series)
-    if spec is not None and freq is None:
-        for r in batch.reasons:
-            r["frequency"] = f"Monje's specifications are not defined for {structure.name}"
-    return batch
+    freq = frequency if spec is not None else None
+    return score_runs(simulate, contexts, noise_seeds, cost, freq, keep_series)
 
 
 FREQUENCY_KEYS = (

@@ -1,4 +1,10 @@
-"""Monje's frequency specifications for a FOPID (or PID) on the CTC-linearised Delta joint.
+"""Monje's frequency specifications for any controller structure on the CTC-linearised joint.
+
+:func:`monje_evaluate_structure` gives the Delta's frequency figures of every structure: from
+the structure's own ``C(jω)`` (:func:`monje_evaluate_response`, built-in or plug-in), or, for
+the three structures with a closed form and an exact stability test (filtered PID, 2-DOF PID,
+FOPID), from that closed form (the same definitions; the generic path reproduces them,
+tests/test_delta_plugin_structure.py). The FOPID's closed form:
 
 Monje, Vinagre, Feliu & Chen (2008), "Tuning and auto-tuning of fractional order controllers
 for industry applications", Control Engineering Practice 16, 798-812, §2: with
@@ -133,50 +139,30 @@ def _fractional_stability(st: FOPID, P: np.ndarray, ts: float) -> tuple[np.ndarr
     return stable, viol
 
 
-def monje_evaluate_fopid(
-    P: Any, spec: MonjeSpec | None = None, structure: FOPID | None = None, ts: float = 1e-3
-) -> FOPIDMonjeResult:
-    """Evaluate Monje's specifications for FOPID rows ``P (n, 5|6)`` (vectorised).
+def _figures(num_all, num_rows, tf1: np.ndarray, spec: MonjeSpec) -> tuple[dict, tuple]:
+    """Monje's figures of ``n`` loops ``L = N(jω) / ((jω)² (1 + j Tf ω))`` (module docstring).
 
-    Parameters
-    ----------
-    P : array_like, shape (n, k)
-        Columns of ``structure`` (``kp, ki, lam, kd, mu`` [, ``tf``]).
-    spec : MonjeSpec, optional
-        Specifications and grid (default ``MonjeSpec()``), as for ``monje_evaluate``.
-    structure : FOPID, optional
-        Parameter layout and Oustaloup settings (default ``FOPID()``, ``tf = 0.0041`` s).
-    ts : float
-        Control period (s) that places the Oustaloup band for the stability test.
-
-    Returns
-    -------
-    FOPIDMonjeResult
-        ``(n,)`` figures and ``(n, 6)`` violations (module docstring).
-    """
-    spec = MonjeSpec() if spec is None else spec
-    st = FOPID() if structure is None else structure
-    P = st.check(P)
-    kp1, ki1, lam1, kd1, mu1, tf1 = st.unpack(P)
-    n = P.shape[0]
-    cols1 = (kp1, ki1, lam1, kd1, mu1)
-    cols = tuple(c[:, None] for c in cols1)
+    ``num_all(ww)`` gives ``N`` of every row at per-row frequencies ``ww (n, q)`` (or a shared
+    grid ``(1, m)``), ``num_rows(ri, ww)`` of rows ``ri (k,)`` at ``ww (k,)``; ``tf1 (n,)``.
+    Returns the figures (every field of :class:`MonjeResult` but ``stable`` and
+    ``violations``) and ``(pm, wc, max_t, max_s)`` for the violation vector."""
+    n = tf1.shape[0]
     tf = tf1[:, None]
     u = np.linspace(math.log(spec.omega_min), math.log(spec.omega_max), spec.n_grid)
     w = np.exp(u)[None, :]
-    N = _num(*cols, w)
+    N = num_all(w)
     argn = np.unwrap(np.angle(N), axis=1)
     lm = np.log(np.abs(N)) - 2.0 * np.log(w) - 0.5 * np.log1p((tf * w) ** 2)
     ph = -np.pi + argn - np.arctan(tf * w)
     rows_ = np.arange(n)
 
     def lm_at(ri, ww):
-        nn = _num(*(c[ri] for c in cols1), ww)
+        nn = num_rows(ri, ww)
         return np.log(np.abs(nn)) - 2.0 * np.log(ww) - 0.5 * np.log1p((tf1[ri] * ww) ** 2)
 
     def ph_at(ri, ww, ref_arg, ref_w):
-        nn = _num(*(c[ri] for c in cols1), ww)
-        n0 = _num(*(c[ri] for c in cols1), ref_w)
+        nn = num_rows(ri, ww)
+        n0 = num_rows(ri, np.broadcast_to(ref_w, np.shape(ww)))
         return -np.pi + ref_arg + np.angle(nn / n0) - np.arctan(tf1[ri] * ww)
 
     def bisect(f, lo, hi, flo):
@@ -245,7 +231,7 @@ def monje_evaluate_fopid(
     # ---- sensitivities
     def st_db(uu):
         ww = np.exp(uu)
-        L = _num(*cols, ww) / ((1j * ww) ** 2 * (1.0 + 1j * tf * ww))
+        L = num_all(ww) / ((1j * ww) ** 2 * (1.0 + 1j * tf * ww))
         a1 = np.log(np.abs(1.0 + L))
         return -_DB * a1, _DB * (np.log(np.abs(L)) - a1)
 
@@ -278,7 +264,7 @@ def monje_evaluate_fopid(
     phb = (
         -np.pi
         + argn[rows_, jc][:, None]
-        + np.angle(_num(*cols, wb) / _num(*cols, w[0, jc][:, None]))
+        + np.angle(num_all(wb) / num_all(w[0, jc][:, None]))
         - np.arctan(tf * wb)
     )
     dev = phb - (np.asarray(ref).reshape(-1, 1) * np.ones((n, 1)) - np.pi)
@@ -292,20 +278,7 @@ def monje_evaluate_fopid(
     wts[2:-1:2] = 2.0
     J = scale * (h / 3.0) * (integrand @ wts)
 
-    # ---- stability
-    integer = (lam1 == 1.0) & (mu1 == 1.0)
-    stable = np.zeros(n, dtype=bool)
-    stab_v = np.zeros(n)
-    if integer.any():
-        i = integer
-        s_i, v_i = _stability_violation(kp1[i], ki1[i] / kp1[i], kd1[i] / kp1[i], tf1[i])
-        stable[i], stab_v[i] = s_i, v_i
-    if (~integer).any():
-        i = ~integer
-        stable[i], stab_v[i] = _fractional_stability(st, P[i], ts)
-
-    viol = _violations(spec, stab_v, pm, wc, max_t, max_s)
-    base = dict(
+    figures = dict(
         phase_margin_deg=pm,
         crossover_rad_s=wc,
         n_crossings=n_cross.astype(np.int64),
@@ -324,10 +297,167 @@ def monje_evaluate_fopid(
         peak_t_db=peak_t,
         peak_t_rad_s=np.exp(upk_t),
         delay_margin_s=dm,
-        stable=stable,
-        violations=viol,
+        phase_slope=slope,
     )
-    return FOPIDMonjeResult(**base, phase_slope=slope)
+    return figures, (pm, wc, max_t, max_s)
+
+
+def monje_evaluate_fopid(
+    P: Any, spec: MonjeSpec | None = None, structure: FOPID | None = None, ts: float = 1e-3
+) -> FOPIDMonjeResult:
+    """Evaluate Monje's specifications for FOPID rows ``P (n, 5|6)`` (vectorised).
+
+    Parameters
+    ----------
+    P : array_like, shape (n, k)
+        Columns of ``structure`` (``kp, ki, lam, kd, mu`` [, ``tf``]).
+    spec : MonjeSpec, optional
+        Specifications and grid (default ``MonjeSpec()``), as for ``monje_evaluate``.
+    structure : FOPID, optional
+        Parameter layout and Oustaloup settings (default ``FOPID()``, ``tf = 0.0041`` s).
+    ts : float
+        Control period (s) that places the Oustaloup band for the stability test.
+
+    Returns
+    -------
+    FOPIDMonjeResult
+        ``(n,)`` figures and ``(n, 6)`` violations (module docstring).
+    """
+    spec = MonjeSpec() if spec is None else spec
+    st = FOPID() if structure is None else structure
+    P = st.check(P)
+    kp1, ki1, lam1, kd1, mu1, tf1 = st.unpack(P)
+    n = P.shape[0]
+    cols1 = (kp1, ki1, lam1, kd1, mu1)
+    cols = tuple(c[:, None] for c in cols1)
+
+    def num_all(ww):
+        return _num(*cols, ww)
+
+    def num_rows(ri, ww):
+        return _num(*(c[ri] for c in cols1), ww)
+
+    figures, (pm, wc, max_t, max_s) = _figures(num_all, num_rows, tf1, spec)
+
+    # ---- stability
+    integer = (lam1 == 1.0) & (mu1 == 1.0)
+    stable = np.zeros(n, dtype=bool)
+    stab_v = np.zeros(n)
+    if integer.any():
+        i = integer
+        s_i, v_i = _stability_violation(kp1[i], ki1[i] / kp1[i], kd1[i] / kp1[i], tf1[i])
+        stable[i], stab_v[i] = s_i, v_i
+    if (~integer).any():
+        i = ~integer
+        stable[i], stab_v[i] = _fractional_stability(st, P[i], ts)
+
+    viol = _violations(spec, stab_v, pm, wc, max_t, max_s)
+    return FOPIDMonjeResult(**figures, stable=stable, violations=viol)
+
+
+RESPONSE_CHUNK = 8
+"""Rows per call of ``frequency_response`` when each row needs its own frequencies: the
+structure's API evaluates ``(n, m)`` on shared frequencies, so a chunk of ``c`` rows is
+evaluated on the union of their frequencies and the block diagonal kept (``c``-fold work)."""
+
+
+def response_rows(structure: Any, P: np.ndarray, ww: np.ndarray) -> np.ndarray:
+    """``C(jω)`` of rows ``P (k, dim)`` at per-row frequencies ``ww (k, q)`` rad/s, or on a
+    shared grid ``ww (1, m)`` → ``(k, q)`` / ``(k, m)`` complex."""
+    ww = np.asarray(ww, dtype=np.float64)
+    if ww.shape[0] == 1:
+        return np.asarray(structure.frequency_response(P, ww[0]), dtype=complex)
+    k, q = ww.shape
+    out = np.empty((k, q), dtype=complex)
+    for s0 in range(0, k, RESPONSE_CHUNK):
+        s1 = min(k, s0 + RESPONSE_CHUNK)
+        m = s1 - s0
+        resp = np.asarray(structure.frequency_response(P[s0:s1], ww[s0:s1].ravel()))
+        out[s0:s1] = resp.reshape(m, m, q)[np.arange(m), np.arange(m)]
+    return out
+
+
+def nyquist_unstable_poles(L: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Closed-loop poles in the right half-plane of ``1 + L`` from ``L (n, m)`` on the log grid
+    ``u = ln ω (m,)``, by the argument principle (module docstring): with ``p0`` open-loop
+    poles at ``s = 0`` (the low-frequency slope of ``|L|``) and none in the open right
+    half-plane, ``Z = (p0 π/2 − Δ arg(1 + L)) / π`` over the grid. Returns ``Z (n,)`` (float,
+    rounded to the nearest integer)."""
+    lm = np.log(np.abs(L))
+    p0 = np.rint(-(lm[:, 1] - lm[:, 0]) / (u[1] - u[0]))
+    arg = np.unwrap(np.angle(1.0 + L), axis=1)
+    return np.rint((0.5 * np.pi * p0 - (arg[:, -1] - arg[:, 0])) / np.pi)
+
+
+def _response_stability(L: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``stable (n,)`` and the stability violation (dB) of loops ``L (n, m)`` on the grid: the
+    smallest ``|20 log10 k|`` for which ``k L`` is stable (0.05-decade scan of
+    ``k ∈ [10^-3, 10^3]``, bisection), else ``60 + 20 Z`` (``Z`` unstable poles), capped."""
+    z1 = nyquist_unstable_poles(L, u)
+    stable = z1 == 0
+    viol = np.zeros(L.shape[0])
+    bad = np.nonzero(~stable)[0]
+    if bad.size:
+        lk = np.linspace(-3.0, 3.0, 121)
+        ok = np.stack([nyquist_unstable_poles(10.0**g * L[bad], u) == 0 for g in lk], axis=1)
+        dist = np.where(ok, np.abs(lk)[None, :], np.inf)
+        j = np.argmin(dist, axis=1)
+        has = np.isfinite(dist[np.arange(bad.size), j])
+        lo = np.zeros(bad.size)
+        hi = np.where(has, lk[j], 0.0)
+        for _ in range(40):
+            mid = 0.5 * (lo + hi)
+            st_mid = nyquist_unstable_poles(10.0 ** mid[:, None] * L[bad], u) == 0
+            hi = np.where(st_mid, mid, hi)
+            lo = np.where(st_mid, lo, mid)
+        v_gain = np.maximum(20.0 * np.abs(hi), 1e-9)
+        viol[bad] = np.where(has, v_gain, np.minimum(60.0 + 20.0 * np.abs(z1[bad]), 400.0))
+    return stable, viol
+
+
+def monje_evaluate_response(
+    structure: Any, P: Any, spec: MonjeSpec | None = None
+) -> FOPIDMonjeResult:
+    """Monje's figures of any structure from its own ``C(jω)`` (``structure.frequency_response``)
+    on the CTC-linearised joint, ``L = C(jω) / (jω)²``.
+
+    The definitions, grid and refinement of :func:`monje_evaluate_fopid` (its numerator ``N``
+    is ``C`` here, with ``Tf = 0``: the structure's ``C`` carries its own filter). Stability
+    (column 0) by the argument principle on the grid (:func:`nyquist_unstable_poles`: valid
+    when ``C`` has no pole in the open right half-plane and its poles and zeros lie well
+    inside ``[omega_min, omega_max]``); the violation as in :func:`_response_stability`.
+
+    Parameters
+    ----------
+    structure : ControllerStructure
+        Any structure (built-in or plug-in).
+    P : array_like, shape (n, k)
+        Parameter rows (columns ``structure.names``).
+    spec : MonjeSpec, optional
+        Specifications and grid (default ``MonjeSpec()``).
+
+    Returns
+    -------
+    FOPIDMonjeResult
+        ``(n,)`` figures (with the phase slope at ω_cg) and ``(n, 6)`` violations.
+    """
+    spec = MonjeSpec() if spec is None else spec
+    P = structure.check(P)
+    n = P.shape[0]
+
+    def num_all(ww):
+        return response_rows(structure, P, ww)
+
+    def num_rows(ri, ww):
+        return response_rows(structure, P[ri], np.asarray(ww)[:, None])[:, 0]
+
+    figures, (pm, wc, max_t, max_s) = _figures(num_all, num_rows, np.zeros(n), spec)
+    u = np.linspace(math.log(spec.omega_min), math.log(spec.omega_max), spec.n_grid)
+    w = np.exp(u)
+    L = response_rows(structure, P, w[None, :]) / (1j * w[None, :]) ** 2
+    stable, stab_v = _response_stability(L, u)
+    viol = _violations(spec, stab_v, pm, wc, max_t, max_s)
+    return FOPIDMonjeResult(**figures, stable=stable, violations=viol)
 
 
 def monje_evaluate_structure(
@@ -336,25 +466,49 @@ def monje_evaluate_structure(
     """Monje figures for a structure's parameter rows ``P (n, k)`` (what ``delta-monje`` calls).
 
     ``structure`` is a :class:`~pidgym.controllers.structure_base.ControllerStructure`
-    instance or a registered name (default options). ``pid`` and ``pid2dof`` (whose feedback
-    part is the PID) go through :func:`pidgym.systems.delta.monje.monje_evaluate`,
-    ``fopid`` through :func:`monje_evaluate_fopid`; other structures raise ConfigError.
+    instance or a registered name (default options). Every structure is evaluated from its
+    own ``C(jω)`` (:func:`monje_evaluate_response`), except the three whose ``C`` has a closed
+    form with an exact stability test, evaluated by their closed forms (same definitions, the
+    published figures): the filtered PID (:func:`pidgym.systems.delta.monje.monje_evaluate`,
+    Routh), the 2-DOF PID through its feedback PID, and the FOPID
+    (:func:`monje_evaluate_fopid`). The choice is by the instance's exact class (a subclass,
+    whose ``C`` may differ, takes the generic path), never by name.
     """
-    from pidgym.controllers.structures import PID, PID2DOF, get_structure
-    from pidgym.errors import ConfigError
-    from pidgym.systems.delta.monje import monje_evaluate
+    from pidgym.controllers.structures import get_structure
 
     st = get_structure(structure) if isinstance(structure, str) else structure
-    if isinstance(st, FOPID):
-        return monje_evaluate_fopid(P, spec, st, ts)
-    if isinstance(st, PID):
-        g = st.gains(P)
-        return monje_evaluate(g.kp.ravel(), g.ti.ravel(), g.td.ravel(), g.tf.ravel(), spec)
-    if isinstance(st, PID2DOF):
-        kp, ki, kd, _, _, tf = st._cols(P)
-        with np.errstate(divide="ignore"):
-            ti = np.where(ki > 0, kp / np.where(ki > 0, ki, 1.0), np.inf)
-        return monje_evaluate(kp, ti, kd / kp, tf, spec)
-    raise ConfigError(
-        f"Monje's specifications are implemented for pid, pid2dof and fopid, not {st.name!r}"
-    )
+    exact = _CLOSED_FORMS.get(type(st))
+    if exact is None:
+        return monje_evaluate_response(st, P, spec)
+    return exact(st, P, spec, ts)
+
+
+def _pid_closed_form(st: Any, P: Any, spec: MonjeSpec | None, ts: float) -> MonjeResult:
+    from pidgym.systems.delta.monje import monje_evaluate
+
+    g = st.gains(P)
+    return monje_evaluate(g.kp.ravel(), g.ti.ravel(), g.td.ravel(), g.tf.ravel(), spec)
+
+
+def _pid2dof_closed_form(st: Any, P: Any, spec: MonjeSpec | None, ts: float) -> MonjeResult:
+    from pidgym.systems.delta.monje import monje_evaluate
+
+    P = st.check(P)
+    kp, ki, kd = (st.column(P, c) for c in ("kp", "ki", "kd"))
+    tf = st.column(P, "tf") if st.tf == "free" else np.full(P.shape[0], st.tf)
+    with np.errstate(divide="ignore"):
+        ti = np.where(ki > 0, kp / np.where(ki > 0, ki, 1.0), np.inf)
+    return monje_evaluate(kp, ti, kd / kp, tf, spec)
+
+
+def _fopid_closed_form(st: Any, P: Any, spec: MonjeSpec | None, ts: float) -> MonjeResult:
+    return monje_evaluate_fopid(P, spec, st, ts)
+
+
+def _closed_forms() -> dict[type, Any]:
+    from pidgym.controllers.structures import PID, PID2DOF
+
+    return {PID: _pid_closed_form, PID2DOF: _pid2dof_closed_form, FOPID: _fopid_closed_form}
+
+
+_CLOSED_FORMS = _closed_forms()
