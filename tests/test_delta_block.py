@@ -174,6 +174,7 @@ def test_row_loops_are_packed_simd(which):
             pytest.skip("no AVX2")
     import numba
 
+    from pidgym.controllers.structures import get_structure
     from pidgym.sim import linear_law
     from pidgym.systems.delta import block_control as delta_block_control
     from pidgym.systems.delta import block_layout as lay
@@ -182,7 +183,7 @@ def test_row_loops_are_packed_simd(which):
 
     mod = delta_block_rk4 if which == "_accel_stage" else delta_block_control
     fn = numba.njit(error_model="numpy")(getattr(mod, which).py_func)
-    nx, width = 2, linear_law.law_layout(2).width
+    nx, width = 3, linear_law.law_layout(3).width
     W = np.ones(lay.law_rows(nx, width)[-1] * lay.BLK)
     if which == "_accel_stage":
         fn(W, lay.BLK)
@@ -192,8 +193,11 @@ def test_row_loops_are_packed_simd(which):
         cfg = DeltaBlockSettings(want_log=False, observer=True, **num)
         e = np.zeros((0, 0, 3))
         out = DeltaBlockOutputs(np.zeros((1, 8, 3)), np.zeros(1, np.int64), e, e)
-        fn(1, lay.BLK, W, np.zeros((8, lay.BLK), np.uint64), False, nx, width, True, inp, cfg,
-           0, out)  # fmt: skip
+        terms = linear_law.pack_linear_law(
+            get_structure("adrc").discretize([[1.0, 60.0, 240.0]], 1e-3), channels=3, nx=nx
+        ).terms
+        fn(1, lay.BLK, W, np.zeros((8, lay.BLK), np.uint64), False, nx, width, terms, True, inp,
+           cfg, 0, out)  # fmt: skip
     ir = "\n".join(fn.inspect_llvm().values())
     widths = [int(w) for w in re.findall(r"<(\d+) x double>", ir)]
     assert widths and max(widths) >= 4

@@ -18,6 +18,7 @@ from pidgym.controllers.pid import PIDGains, discretize, pid_step_k
 from pidgym.controllers.structures import get_structure
 from pidgym.errors import ShapeError
 from pidgym.sim.linear_law import (
+    LANES,
     law_init_block,
     law_init_k,
     law_layout,
@@ -84,7 +85,7 @@ def _array_run(law, v, u_cmd, freeze):
     return out
 
 
-def _block_run(law, v, u_cmd, freeze, blk=8):
+def _block_run(law, v, u_cmd, freeze):
     """The block form on a work array: law at 0, x, v, u, u_cmd, freeze, scratch after."""
     n, T, _ = v.shape
     lay = law.layout
@@ -94,21 +95,21 @@ def _block_run(law, v, u_cmd, freeze, blk=8):
     ou = ov + ni
     ow, ofz, ot = ou + 1, ou + 2, ou + 3
     out = np.empty((n, T))
-    for b0 in range(0, n, blk):
-        nr = min(blk, n - b0)
-        W = np.zeros((ot + nx) * blk)
-        law_load_block(W, blk, law.coef, b0, nr, 0, oc)
+    for b0 in range(0, n, LANES):
+        nr = min(LANES, n - b0)
+        W = np.zeros((ot + nx) * LANES)
+        law_load_block(W, law.coef, b0, nr, 0, oc)
         for k in range(T):
             for r in range(nr):
                 for q in range(ni):
-                    W[(ov + q) * blk + r] = v[b0 + r, k, q]
-                W[ow * blk + r] = u_cmd[b0 + r, k]
-                W[ofz * blk + r] = freeze[b0 + r, k]
+                    W[(ov + q) * LANES + r] = v[b0 + r, k, q]
+                W[ow * LANES + r] = u_cmd[b0 + r, k]
+                W[ofz * LANES + r] = freeze[b0 + r, k]
             if k == 0:
-                law_init_block(W, blk, nr, nx, ni, oc, ox, ov)
-            law_output_block(W, blk, nr, nx, ni, oc, ox, ov, ou)
-            out[b0 : b0 + nr, k] = W[ou * blk : ou * blk + nr]
-            law_update_block(W, blk, nr, nx, ni, oc, ox, ov, ow, ofz, ot)
+                law_init_block(W, nx, ni, oc, ox, ov)
+            law_output_block(W, nx, ni, oc, ox, ov, ou, law.terms)
+            out[b0 : b0 + nr, k] = W[ou * LANES : ou * LANES + nr]
+            law_update_block(W, nx, ni, oc, ox, ov, ow, ofz, ot, law.terms)
     return out
 
 
@@ -185,6 +186,15 @@ def test_layout_and_packing():
     a = law.coef[1, 1, :25].reshape(5, 5)
     np.testing.assert_array_equal(a[:3, :3], dc.ad[1])
     assert not a[3:].any() and not a[:, 3:].any()
+    # the block steps evaluate the products that are non-zero in some row, in summation order
+    fo = pack_linear_law(get_structure("fopid").discretize(CASES["fopid"], TS))
+    nz = np.any(fo.coef[:, 0] != 0, axis=0)
+    lay = fo.layout
+    assert fo.terms.update.shape[0] == nz[lay.a : lay.c].sum() < lay.nx * (lay.nx + lay.ni + 1)
+    assert fo.terms.output.shape[0] == nz[lay.c : lay.hold].sum()
+    np.testing.assert_array_equal(np.diff(fo.terms.starts) >= 0, True)
+    first = fo.terms.update[fo.terms.starts[1] : fo.terms.starts[2]]
+    assert np.all(first[:, 0] == 1) and np.all(np.diff(first[:, 1]) > 0)
     pid = get_structure("pid").discretize(CASES["pid"], TS)
     mixed = pack_channels([pid, dc])
     assert mixed.layout.nx == 3 and mixed.coef.shape[:2] == (2, 2)

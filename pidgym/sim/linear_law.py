@@ -24,17 +24,20 @@ of row ``b``, channel ``j`` at the offsets of :class:`LawLayout` (``A`` row-majo
 and then runs the three block steps below on it.
 
 **Row-block form.** The block steps work on a flat work array ``W`` in which value ``m`` of
-block row ``r`` is ``W[m * blk + r]`` (the layout of the Delta's and the exoskeleton's SIMD
-kernels): each step is a few loops whose innermost loop runs over the block's rows, so LLVM
-compiles them to packed code. The caller gives the offsets (in units of ``blk``) of the
-coefficients, the states, the inputs, the output and the scratch rows.
+block lane ``r`` is ``W[m * LANES + r]`` (the layout of the Delta's SIMD kernel, :data:`LANES`
+rows per block). The caller gives the offsets (in rows of ``W``) of the coefficients, the
+states, the inputs, the output and the scratch rows. The output and the update evaluate only
+the products whose coefficient is non-zero in some row or channel of the batch
+(:class:`LawTerms`, found once when packing: a FOPID's 20-state Oustaloup realisation has 140
+of its 500 update products), the ``LANES`` sums held in registers.
 
 **Arithmetic.** Sums run state by state, then input by input, in that order (output
 ``C x`` then ``D v``; update ``A x`` then ``B v`` then ``Bu u_cmd``), so the two-state
 realisation of the filtered PID (:func:`pidgym.controllers.fopid.pid_discrete_controller`,
 zeros where the PID has none) reproduces the dedicated PID kernels
-(:mod:`pidgym.controllers.pid_kernels`) bit for bit: products with an exact zero add an exact
-zero, products with an exact one are exact.
+(:mod:`pidgym.controllers.pid_kernels`) bit for bit: a product with an exact zero adds an
+exact zero (so leaving it out changes nothing for finite states), a product with an exact one
+is exact.
 
 The array form (:func:`law_init_k`, :func:`law_output_k`, :func:`law_update_k`) steps a
 whole batch ``(n, n_ch)`` with the states in an array ``x (n, n_ch, nx)``, for loops that
@@ -50,15 +53,18 @@ import numpy as np
 
 from pidgym.controllers.structure_base import INPUTS, DiscreteController
 from pidgym.errors import ShapeError
-from pidgym.jit import kernel
+from pidgym.jit import inline_kernel, kernel
 
 __all__ = [
     "N_INPUTS",
+    "LANES",
     "LawLayout",
+    "LawTerms",
     "LinearLaw",
     "law_init_block",
     "law_init_k",
     "law_layout",
+    "law_terms",
     "law_load_block",
     "law_output_block",
     "law_output_k",
@@ -70,6 +76,11 @@ __all__ = [
 
 N_INPUTS = len(INPUTS)
 """Entries of the controllers' input vector ``v`` (4: ``e, r, ṙ, y``)."""
+
+LANES = 8
+"""Rows of a block in the row-block form: value ``m`` of lane ``r`` is ``W[m * LANES + r]``.
+The output and update steps keep the ``LANES`` sums in registers (no store inside the loop
+over the products) and run every lane (lanes without a row hold zeros)."""
 
 
 class LawLayout(NamedTuple):
@@ -121,6 +132,27 @@ def law_layout(nx: int, ni: int = N_INPUTS) -> LawLayout:
     return LawLayout(nx, ni, a, b, bu, c, d, hold, x0, x0 + nx * ni)
 
 
+class LawTerms(NamedTuple):
+    """The products the block steps evaluate: the entries that are non-zero in some row or
+    channel of a batch, in the order of the sums (module docstring).
+
+    Attributes
+    ----------
+    update : (n_u, 3) int64
+        ``(i, c, s)``: ``x⁺[i] += coef[c] · source[s]``, grouped by ``i``, with ``c`` the
+        offset in the packed law and ``s`` the source: state ``s < nx``, input ``s − nx``
+        for ``nx <= s < nx + ni``, the command ``u_cmd`` for ``s = nx + ni``.
+    starts : (nx + 1,) int64
+        The terms of state ``i`` are ``update[starts[i]:starts[i + 1]]``.
+    output : (n_o, 2) int64
+        ``(c, s)``: ``u += coef[c] · source[s]``.
+    """
+
+    update: np.ndarray
+    starts: np.ndarray
+    output: np.ndarray
+
+
 class LinearLaw(NamedTuple):
     """Packed discrete linear controllers of ``n`` rows and ``n_ch`` channels.
 
@@ -132,11 +164,14 @@ class LinearLaw(NamedTuple):
         Where each matrix entry sits in ``coef[b, j]``.
     ts : float
         Control period (s) the laws were discretised at.
+    terms : LawTerms
+        The batch's non-zero products (what the block steps evaluate).
     """
 
     coef: np.ndarray
     layout: LawLayout
     ts: float
+    terms: LawTerms
 
     @property
     def n(self) -> int:
@@ -147,6 +182,28 @@ class LinearLaw(NamedTuple):
     def channels(self) -> int:
         """Channels per row."""
         return int(self.coef.shape[1])
+
+
+def law_terms(coef: np.ndarray, lay: LawLayout) -> LawTerms:
+    """The :class:`LawTerms` of packed laws ``coef (n, n_ch, width)``: every entry of ``A``,
+    ``B``, ``Bu``, ``C``, ``D`` that is non-zero in some row or channel, in summation order."""
+    nz = np.any(coef.reshape(-1, lay.width) != 0.0, axis=0)
+    nx, ni = lay.nx, lay.ni
+    update: list[tuple[int, int, int]] = []
+    starts = [0]
+    for i in range(nx):
+        cands = [(lay.a + i * nx + m, m) for m in range(nx)]
+        cands += [(lay.b + i * ni + q, nx + q) for q in range(ni)]
+        cands += [(lay.bu + i, nx + ni)]
+        update += [(i, c, src) for c, src in cands if nz[c]]
+        starts.append(len(update))
+    cands = [(lay.c + m, m) for m in range(nx)] + [(lay.d + q, nx + q) for q in range(ni)]
+    output = [(c, src) for c, src in cands if nz[c]]
+    return LawTerms(
+        update=np.array(update, dtype=np.int64).reshape(-1, 3),
+        starts=np.array(starts, dtype=np.int64),
+        output=np.array(output, dtype=np.int64).reshape(-1, 2),
+    )
 
 
 def _pack_rows(dc: DiscreteController, nx: int) -> np.ndarray:
@@ -189,7 +246,8 @@ def pack_linear_law(dc: DiscreteController, channels: int = 1, nx: int | None = 
         raise ShapeError(f"channels must be >= 1, got {channels}")
     rows = _pack_rows(dc, nx)
     coef = np.ascontiguousarray(np.broadcast_to(rows[:, None, :], (dc.n, channels, rows.shape[1])))
-    return LinearLaw(coef=coef, layout=law_layout(nx), ts=float(dc.ts))
+    lay = law_layout(nx)
+    return LinearLaw(coef=coef, layout=lay, ts=float(dc.ts), terms=law_terms(coef, lay))
 
 
 def pack_channels(dcs: Sequence[DiscreteController]) -> LinearLaw:
@@ -206,78 +264,139 @@ def pack_channels(dcs: Sequence[DiscreteController]) -> LinearLaw:
             )
     nx = max(1, *(d.nx for d in dcs))
     coef = np.ascontiguousarray(np.stack([_pack_rows(d, nx) for d in dcs], axis=1))
-    return LinearLaw(coef=coef, layout=law_layout(nx), ts=float(dcs[0].ts))
+    lay = law_layout(nx)
+    return LinearLaw(coef=coef, layout=lay, ts=float(dcs[0].ts), terms=law_terms(coef, lay))
 
 
 # ---------------------------------------------------------------------------------------
-# row-block form: W[m * blk + r]
+# row-block form: W[m * LANES + r]
 # ---------------------------------------------------------------------------------------
 
 
 @kernel
-def law_load_block(W, blk, coef, b0, nr, j, oc):
+def law_load_block(W, coef, b0, nr, j, oc):
     """Copy the packed law of channel ``j`` of rows ``b0 .. b0 + nr - 1`` (``coef (n, n_ch,
-    width)``) into the rows ``oc .. oc + width - 1`` of the block work array ``W``."""
+    width)``) into lanes ``0 .. nr - 1`` of the rows ``oc .. oc + width - 1`` of ``W``."""
     width = coef.shape[2]
     for c in range(width):
         for r in range(nr):
-            W[(oc + c) * blk + r] = coef[b0 + r, j, c]
+            W[(oc + c) * LANES + r] = coef[b0 + r, j, c]
 
 
 @kernel
-def law_init_block(W, blk, nr, nx, ni, oc, ox, ov):
+def law_init_block(W, nx, ni, oc, ox, ov):
     """First sample: states ``x = X0 v`` at rows ``ox .. ox + nx - 1`` from the inputs at
-    ``ov .. ov + ni - 1`` (law at ``oc``, :func:`law_layout` offsets)."""
+    ``ov .. ov + ni - 1`` (law at ``oc``, :func:`law_layout` offsets), every lane."""
     o0 = oc + nx * nx + nx * ni + nx + nx + ni + nx  # LawLayout.x0
     for i in range(nx):
-        for r in range(nr):
-            W[(ox + i) * blk + r] = W[(o0 + i * ni) * blk + r] * W[ov * blk + r]
+        for r in range(LANES):
+            W[(ox + i) * LANES + r] = W[(o0 + i * ni) * LANES + r] * W[ov * LANES + r]
         for q in range(1, ni):
-            for r in range(nr):
-                W[(ox + i) * blk + r] += W[(o0 + i * ni + q) * blk + r] * W[(ov + q) * blk + r]
+            for r in range(LANES):
+                W[(ox + i) * LANES + r] += (
+                    W[(o0 + i * ni + q) * LANES + r] * W[(ov + q) * LANES + r]
+                )
+
+
+@inline_kernel
+def _source_row(s, nx, ni, ox, ov, ow):
+    """Work-array row of term source ``s`` (a state, an input or the command)."""
+    if s < nx:
+        return ox + s
+    if s < nx + ni:
+        return ov + s - nx
+    return ow
 
 
 @kernel
-def law_output_block(W, blk, nr, nx, ni, oc, ox, ov, ou):
-    """``u = C x + D v`` of every block row into row ``ou`` (states at ``ox``, inputs at
-    ``ov``, law at ``oc``); states summed first, then inputs."""
-    o_c = oc + nx * nx + nx * ni + nx
-    o_d = o_c + nx
-    for r in range(nr):
-        W[ou * blk + r] = W[o_c * blk + r] * W[ox * blk + r]
-    for i in range(1, nx):
-        for r in range(nr):
-            W[ou * blk + r] += W[(o_c + i) * blk + r] * W[(ox + i) * blk + r]
-    for q in range(ni):
-        for r in range(nr):
-            W[ou * blk + r] += W[(o_d + q) * blk + r] * W[(ov + q) * blk + r]
+def law_output_block(W, nx, ni, oc, ox, ov, ou, terms):
+    """``u = C x + D v`` of the ``LANES`` block rows into row ``ou`` (states at ``ox``,
+    inputs at ``ov``, law at ``oc``; ``terms`` a :class:`LawTerms`): the non-zero products,
+    states first, then inputs."""
+    s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
+    for t in range(terms.output.shape[0]):
+        a = max((oc + terms.output[t, 0]) * LANES, 0)
+        x = max(_source_row(terms.output[t, 1], nx, ni, ox, ov, 0) * LANES, 0)
+        if t == 0:
+            s0, s1, s2, s3 = (
+                W[a] * W[x],
+                W[a + 1] * W[x + 1],
+                W[a + 2] * W[x + 2],
+                W[a + 3] * W[x + 3],
+            )
+            s4, s5, s6, s7 = (
+                W[a + 4] * W[x + 4],
+                W[a + 5] * W[x + 5],
+                W[a + 6] * W[x + 6],
+                W[a + 7] * W[x + 7],
+            )
+        else:
+            s0 += W[a] * W[x]
+            s1 += W[a + 1] * W[x + 1]
+            s2 += W[a + 2] * W[x + 2]
+            s3 += W[a + 3] * W[x + 3]
+            s4 += W[a + 4] * W[x + 4]
+            s5 += W[a + 5] * W[x + 5]
+            s6 += W[a + 6] * W[x + 6]
+            s7 += W[a + 7] * W[x + 7]
+    _store_lanes(W, max(ou * LANES, 0), s0, s1, s2, s3, s4, s5, s6, s7)
+
+
+@inline_kernel
+def _store_lanes(W, o, s0, s1, s2, s3, s4, s5, s6, s7):
+    W[o] = s0
+    W[o + 1] = s1
+    W[o + 2] = s2
+    W[o + 3] = s3
+    W[o + 4] = s4
+    W[o + 5] = s5
+    W[o + 6] = s6
+    W[o + 7] = s7
 
 
 @kernel
-def law_update_block(W, blk, nr, nx, ni, oc, ox, ov, ow, ofz, ot):
-    """``x ← A x + B v + Bu u_cmd`` of every block row (states at ``ox``, inputs at ``ov``,
-    ``u_cmd`` at row ``ow``, law at ``oc``); states whose hold mask is set keep their value
-    where the freeze flag at row ``ofz`` is non-zero. Rows ``ot .. ot + nx - 1`` are scratch."""
-    o_b = oc + nx * nx
-    o_bu = o_b + nx * ni
-    o_h = o_bu + nx + nx + ni
+def law_update_block(W, nx, ni, oc, ox, ov, ow, ofz, ot, terms):
+    """``x ← A x + B v + Bu u_cmd`` of the ``LANES`` block rows (states at ``ox``, inputs at
+    ``ov``, ``u_cmd`` at row ``ow``, law at ``oc``; ``terms`` a :class:`LawTerms`): the
+    non-zero products in summation order; states whose hold mask is set keep their value where
+    the freeze flag at row ``ofz`` is non-zero. Rows ``ot .. ot + nx - 1`` are scratch."""
+    o_h = oc + nx * nx + nx * ni + nx + nx + ni  # LawLayout.hold
     for i in range(nx):
-        t = (ot + i) * blk
-        for r in range(nr):
-            W[t + r] = W[(oc + i * nx) * blk + r] * W[ox * blk + r]
-        for m in range(1, nx):
-            for r in range(nr):
-                W[t + r] += W[(oc + i * nx + m) * blk + r] * W[(ox + m) * blk + r]
-        for q in range(ni):
-            for r in range(nr):
-                W[t + r] += W[(o_b + i * ni + q) * blk + r] * W[(ov + q) * blk + r]
-        for r in range(nr):
-            W[t + r] += W[(o_bu + i) * blk + r] * W[ow * blk + r]
+        s0 = s1 = s2 = s3 = s4 = s5 = s6 = s7 = 0.0
+        for t in range(terms.starts[i], terms.starts[i + 1]):
+            a = max((oc + terms.update[t, 1]) * LANES, 0)
+            x = max(_source_row(terms.update[t, 2], nx, ni, ox, ov, ow) * LANES, 0)
+            if t == terms.starts[i]:
+                s0, s1, s2, s3 = (
+                    W[a] * W[x],
+                    W[a + 1] * W[x + 1],
+                    W[a + 2] * W[x + 2],
+                    W[a + 3] * W[x + 3],
+                )
+                s4, s5, s6, s7 = (
+                    W[a + 4] * W[x + 4],
+                    W[a + 5] * W[x + 5],
+                    W[a + 6] * W[x + 6],
+                    W[a + 7] * W[x + 7],
+                )
+            else:
+                s0 += W[a] * W[x]
+                s1 += W[a + 1] * W[x + 1]
+                s2 += W[a + 2] * W[x + 2]
+                s3 += W[a + 3] * W[x + 3]
+                s4 += W[a + 4] * W[x + 4]
+                s5 += W[a + 5] * W[x + 5]
+                s6 += W[a + 6] * W[x + 6]
+                s7 += W[a + 7] * W[x + 7]
+        _store_lanes(W, max((ot + i) * LANES, 0), s0, s1, s2, s3, s4, s5, s6, s7)
+    fz = max(ofz * LANES, 0)
     for i in range(nx):
-        t = (ot + i) * blk
-        for r in range(nr):
-            held = (W[ofz * blk + r] != 0.0) & (W[(o_h + i) * blk + r] != 0.0)
-            W[(ox + i) * blk + r] = W[(ox + i) * blk + r] if held else W[t + r]
+        h = max((o_h + i) * LANES, 0)
+        x = max((ox + i) * LANES, 0)
+        t = max((ot + i) * LANES, 0)
+        for r in range(LANES):
+            held = (W[fz + r] != 0.0) & (W[h + r] != 0.0)
+            W[x + r] = W[x + r] if held else W[t + r]
 
 
 # ---------------------------------------------------------------------------------------

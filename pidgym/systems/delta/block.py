@@ -30,7 +30,7 @@ same coefficients in every segment the result is the one-call run's, bit for bit
 **Arguments** are named: :class:`DeltaBlockInputs` (the batch: references, parameters, noise,
 disturbance), :class:`DeltaBlockSettings` (numerical settings), :class:`DeltaBlockState` (the
 work arrays), :class:`DeltaBlockOutputs` (metrics, divergence, logs) and the packed laws
-``coef (B, 3, width)`` with their ``nx``.
+``coef (B, 3, width)`` with their ``nx`` and non-zero products ``terms``.
 
 Blocks are independent: :func:`run_blocks_parallel_k` spreads them over the numba threads
 (``prange``), :func:`run_blocks_k` runs them on one; both give identical results.
@@ -186,7 +186,7 @@ class DeltaBlockOutputs(NamedTuple):
 
 
 @kernel
-def _block_k(ib, k0, k1, coef, nx, inp, cfg, state, out):
+def _block_k(ib, k0, k1, coef, nx, terms, inp, cfg, state, out):
     """Advance block ``ib`` over the samples ``k0 <= k < k1`` (module docstring)."""
     nb = inp.theta0.shape[0]
     nt = inp.ref_q.shape[0]
@@ -219,14 +219,14 @@ def _block_k(ib, k0, k1, coef, nx, inp, cfg, state, out):
         W[ONA * BLK + r] = inp.noise_rad[b]
         noisy = noisy or inp.noise_rad[b] > 0.0
     for j in range(3):
-        law_load_block(W, BLK, coef, b0, nr, j, oc + j * width)
+        law_load_block(W, coef, b0, nr, j, oc + j * width)
     alive = 0.0
     for r in range(nr):
         alive += W[OAL * BLK + r]
     h = cfg.ts / cfg.substeps
     if alive > 0.0:
         for k in range(k0, k1):
-            control_block(k, nr, W, rs, noisy, nx, width, cfg.observer, inp, cfg, b0, out)
+            control_block(k, nr, W, rs, noisy, nx, width, terms, cfg.observer, inp, cfg, b0, out)
             alive = 0.0
             for r in range(nr):
                 alive += W[OAL * BLK + r]
@@ -257,7 +257,7 @@ def _block_k(ib, k0, k1, coef, nx, inp, cfg, state, out):
 
 
 @kernel
-def run_blocks_k(k0, k1, coef, nx, inp, cfg, state, out):
+def run_blocks_k(k0, k1, coef, nx, terms, inp, cfg, state, out):
     """Advance every block over the samples ``k0 <= k < k1`` on one thread.
 
     Parameters
@@ -268,6 +268,8 @@ def run_blocks_k(k0, k1, coef, nx, inp, cfg, state, out):
         Each row's packed per-joint laws (:attr:`pidgym.sim.linear_law.LinearLaw.coef`).
     nx : int
         States per law.
+    terms : LawTerms
+        The laws' non-zero products (:attr:`pidgym.sim.linear_law.LinearLaw.terms`).
     inp : DeltaBlockInputs
     cfg : DeltaBlockSettings
     state : DeltaBlockState
@@ -276,11 +278,11 @@ def run_blocks_k(k0, k1, coef, nx, inp, cfg, state, out):
         Written (module docstring).
     """
     for ib in range(state.work.shape[0]):
-        _block_k(ib, k0, k1, coef, nx, inp, cfg, state, out)
+        _block_k(ib, k0, k1, coef, nx, terms, inp, cfg, state, out)
 
 
 @parallel_kernel
-def run_blocks_parallel_k(k0, k1, coef, nx, inp, cfg, state, out):
+def run_blocks_parallel_k(k0, k1, coef, nx, terms, inp, cfg, state, out):
     """:func:`run_blocks_k` with the blocks spread over the numba threads; identical results."""
     for ib in prange(state.work.shape[0]):
-        _block_k(ib, k0, k1, coef, nx, inp, cfg, state, out)
+        _block_k(ib, k0, k1, coef, nx, terms, inp, cfg, state, out)

@@ -95,7 +95,7 @@ def _model_terms(W, r, th0, th1, th2, v0, v1, v2):
 
 
 @kernel
-def control_block(k, nr, W, rs, noisy, nx, width, observer, inp, cfg, b0, out):
+def control_block(k, nr, W, rs, noisy, nx, width, terms, observer, inp, cfg, b0, out):
     """Sample ``k`` of every row of a block (module docstring).
 
     Parameters
@@ -110,6 +110,8 @@ def control_block(k, nr, W, rs, noisy, nx, width, observer, inp, cfg, b0, out):
         Some row of the block has measurement noise.
     nx, width : int
         States and packed numbers of the laws (:func:`~pidgym.systems.delta.block_layout.law_rows`).
+    terms : LawTerms
+        The laws' non-zero products (:class:`pidgym.sim.linear_law.LawTerms`).
     observer : bool
         Some law has an ``u_cmd`` input (``Bu != 0``): feed it the realised command while a
         torque saturates.
@@ -174,8 +176,8 @@ def control_block(k, nr, W, rs, noisy, nx, width, observer, inp, cfg, b0, out):
         oxj = ox + j * nx
         ovj = ov + j * N_INPUTS
         if first:
-            law_init_block(W, BLK, nr, nx, N_INPUTS, ocj, oxj, ovj)
-        law_output_block(W, BLK, nr, nx, N_INPUTS, ocj, oxj, ovj, ou + j)
+            law_init_block(W, nx, N_INPUTS, ocj, oxj, ovj)
+        law_output_block(W, nx, N_INPUTS, ocj, oxj, ovj, ou + j, terms)
     # 3. CTC input (eq. 21), computed torque (eq. 18), the laws' command, delay, saturation
     feed_realised = observer & (not delayed)
     for r in range(nr):
@@ -231,8 +233,8 @@ def control_block(k, nr, W, rs, noisy, nx, width, observer, inp, cfg, b0, out):
     # 4. the laws' state update with this sample's freeze flags, then the next sample's
     for j in range(3):
         law_update_block(
-            W, BLK, nr, nx, N_INPUTS, oc + j * width, ox + j * nx, ov + j * N_INPUTS, ow + j,
-            OFZ + j, ot,
+            W, nx, N_INPUTS, oc + j * width, ox + j * nx, ov + j * N_INPUTS, ow + j, OFZ + j, ot,
+            terms,
         )  # fmt: skip
     for j in range(3):
         for r in range(nr):

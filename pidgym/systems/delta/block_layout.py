@@ -17,10 +17,10 @@ from __future__ import annotations
 import math
 
 from pidgym.jit import inline_kernel
-from pidgym.sim.linear_law import N_INPUTS
+from pidgym.sim.linear_law import LANES, N_INPUTS
 
-BLOCK_ROWS = 8
-"""Rows per block: one AVX-512 vector of float64 (two AVX2 vectors)."""
+BLOCK_ROWS = LANES
+"""Rows per block (8, the linear law's lanes): one AVX-512 vector of float64 (two AVX2)."""
 BLK = BLOCK_ROWS
 """Stride of the block work array ``W``: variable ``m`` of row ``r`` is ``W[m * BLK + r]``.
 One flat allocation and compile-time offsets let LLVM prove that a row loop's stores never

@@ -203,7 +203,7 @@ class DeltaSegments:
             raise ShapeError(f"pv_plant must have shape {self.pv_plant.shape}, got {pv.shape}")
         k0, k1 = int(self.boundaries[self.segment]), int(self.boundaries[self.segment + 1])
         inp = self._inp._replace(pv_plant=pv)
-        args = (k0, k1, law.coef, law.layout.nx, inp, self._cfg, self._state, self._out)
+        args = (k0, k1, law.coef, law.layout.nx, law.terms, inp, self._cfg, self._state, self._out)
         _run_maybe_parallel(run_blocks_k, run_blocks_parallel_k, args, B, self._parallel)
         self.segment += 1
 

@@ -179,7 +179,7 @@ def simulate_delta_law(
     cfg = block_settings(numerical, series, law)
     state = block_state(B, law)
     out = block_outputs(B, len(ref), series)
-    args = (0, len(ref), law.coef, law.layout.nx, inp, cfg, state, out)
+    args = (0, len(ref), law.coef, law.layout.nx, law.terms, inp, cfg, state, out)
     _run_maybe_parallel(run_blocks_k, run_blocks_parallel_k, args, B, parallel)
     metrics = {name: out.metrics[:, i, :] for i, name in enumerate(METRIC_NAMES)}
     theta, tau = (out.theta_log, out.tau_log) if series else (None, None)
