@@ -157,6 +157,27 @@ def test_same_gains_in_every_segment_give_the_one_call_run():
         assert np.array_equal(run.div_step, one.div_step)
 
 
+def test_segments_without_series_carry_the_metrics_of_the_logs():
+    sc = _scenario(torque_limit=5.0)
+    g = _pid_gains()
+    seeds = np.arange(4) + 3
+    T = len(simulate_delta(g, sc, seeds, series=False).reference)
+    bnd = period_boundaries(T, 97)
+    logs = DeltaSegments([sc] * 4, seeds, bnd)
+    lean = DeltaSegments([sc] * 4, seeds, bnd, series=False)
+    pv = stack_params([sc.plant] * 4, 4)
+    while not logs.done:
+        logs.advance(g)
+        lean.advance(g)
+        np.testing.assert_array_equal(lean.last_torque()[lean.div_step < 0],
+                                      logs.tau[logs.div_step < 0, logs.sample - 1])  # fmt: skip
+        ref, run = logs.run_so_far(), lean.run_so_far()
+        assert run.theta is None
+        ok = run.div_step < 0
+        for k, v in ref.tracking_metrics(pv).items():
+            np.testing.assert_array_equal(run.metrics[k][ok], v[ok], err_msg=k)
+
+
 def test_law_interface_checks_its_input():
     sc = _scenario()
     dc = get_structure("adrc").discretize([[1.0, 60.0, 240.0]], 1e-3)

@@ -86,14 +86,14 @@ def _array_run(law, v, u_cmd, freeze):
 
 
 def _block_run(law, v, u_cmd, freeze):
-    """The block form on a work array: law at 0, x, v, u, u_cmd, freeze, scratch after."""
+    """The block form on a work array: law at 0, then its sources (x, v, u_cmd), u, freeze
+    and the scratch rows."""
     n, T, _ = v.shape
     lay = law.layout
     nx, ni = lay.nx, lay.ni
-    oc, ox = 0, lay.width
-    ov = ox + nx
-    ou = ov + ni
-    ow, ofz, ot = ou + 1, ou + 2, ou + 3
+    oc, os_ = 0, lay.width
+    ov, ow = os_ + nx, os_ + nx + ni
+    ou, ofz, ot = ow + 1, ow + 2, ow + 3
     out = np.empty((n, T))
     for b0 in range(0, n, LANES):
         nr = min(LANES, n - b0)
@@ -106,10 +106,10 @@ def _block_run(law, v, u_cmd, freeze):
                 W[ow * LANES + r] = u_cmd[b0 + r, k]
                 W[ofz * LANES + r] = freeze[b0 + r, k]
             if k == 0:
-                law_init_block(W, nx, ni, oc, ox, ov)
-            law_output_block(W, nx, ni, oc, ox, ov, ou, law.terms)
+                law_init_block(W, nx, ni, oc, os_)
+            law_output_block(W, oc, os_, ou, law.terms)
             out[b0 : b0 + nr, k] = W[ou * LANES : ou * LANES + nr]
-            law_update_block(W, nx, ni, oc, ox, ov, ow, ofz, ot, law.terms)
+            law_update_block(W, nx, ni, oc, os_, ofz, ot, law.terms)
     return out
 
 

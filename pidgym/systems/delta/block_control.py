@@ -124,7 +124,9 @@ def control_block(k, nr, W, rs, noisy, nx, width, terms, observer, inp, cfg, b0,
     out : DeltaBlockOutputs
         ``theta_log``, ``tau_log`` written at ``[b0 + r, k]`` when ``cfg.want_log``.
     """
-    oc, ox, ov, ou, ow, ot, _ = law_rows(nx, width)
+    oc, osrc, ns, ou, ot, _ = law_rows(nx, width)
+    ov = osrc + nx  # joint j's inputs at ov + j ns, its command at ov + j ns + 4
+    ow = ov + N_INPUTS
     rq0, rq1, rq2 = inp.ref_q[k, 0], inp.ref_q[k, 1], inp.ref_q[k, 2]
     rd0, rd1, rd2 = inp.ref_qd[k, 0], inp.ref_qd[k, 1], inp.ref_qd[k, 2]
     ra0, ra1, ra2 = inp.ref_qdd[k, 0], inp.ref_qdd[k, 1], inp.ref_qdd[k, 2]
@@ -162,22 +164,19 @@ def control_block(k, nr, W, rs, noisy, nx, width, terms, observer, inp, cfg, b0,
         W[(ov + 1) * BLK + r] = rq0
         W[(ov + 2) * BLK + r] = rd0
         W[(ov + 3) * BLK + r] = m0
-        W[(ov + 4) * BLK + r] = rq1 - m1
-        W[(ov + 5) * BLK + r] = rq1
-        W[(ov + 6) * BLK + r] = rd1
-        W[(ov + 7) * BLK + r] = m1
-        W[(ov + 8) * BLK + r] = rq2 - m2
-        W[(ov + 9) * BLK + r] = rq2
-        W[(ov + 10) * BLK + r] = rd2
-        W[(ov + 11) * BLK + r] = m2
+        W[(ov + ns) * BLK + r] = rq1 - m1
+        W[(ov + ns + 1) * BLK + r] = rq1
+        W[(ov + ns + 2) * BLK + r] = rd1
+        W[(ov + ns + 3) * BLK + r] = m1
+        W[(ov + 2 * ns) * BLK + r] = rq2 - m2
+        W[(ov + 2 * ns + 1) * BLK + r] = rq2
+        W[(ov + 2 * ns + 2) * BLK + r] = rd2
+        W[(ov + 2 * ns + 3) * BLK + r] = m2
     # 2. the laws' outputs
     for j in range(3):
-        ocj = oc + j * width
-        oxj = ox + j * nx
-        ovj = ov + j * N_INPUTS
         if first:
-            law_init_block(W, nx, N_INPUTS, ocj, oxj, ovj)
-        law_output_block(W, nx, N_INPUTS, ocj, oxj, ovj, ou + j, terms)
+            law_init_block(W, nx, N_INPUTS, oc + j * width, osrc + j * ns)
+        law_output_block(W, oc + j * width, osrc + j * ns, ou + j, terms)
     # 3. CTC input (eq. 21), computed torque (eq. 18), the laws' command, delay, saturation
     feed_realised = observer & (not delayed)
     for r in range(nr):
@@ -185,11 +184,11 @@ def control_block(k, nr, W, rs, noisy, nx, width, terms, observer, inp, cfg, b0,
         v1 = W[(OQ + 4) * BLK + r]
         v2 = W[(OQ + 5) * BLK + r]
         m0 = W[(ov + 3) * BLK + r]
-        m1 = W[(ov + 7) * BLK + r]
-        m2 = W[(ov + 11) * BLK + r]
+        m1 = W[(ov + ns + 3) * BLK + r]
+        m2 = W[(ov + 2 * ns + 3) * BLK + r]
         e0 = W[(ov + 0) * BLK + r]
-        e1 = W[(ov + 4) * BLK + r]
-        e2 = W[(ov + 8) * BLK + r]
+        e1 = W[(ov + ns) * BLK + r]
+        e2 = W[(ov + 2 * ns) * BLK + r]
         ffr = W[OFF * BLK + r]
         u0 = ffr * ra0 + W[(ou + 0) * BLK + r]
         u1 = ffr * ra1 + W[(ou + 1) * BLK + r]
@@ -207,13 +206,13 @@ def control_block(k, nr, W, rs, noisy, nx, width, terms, observer, inp, cfg, b0,
                 _clip_row(t0, lim), _clip_row(t1, lim), _clip_row(t2, lim),
             )  # fmt: skip
             sat = (abs(t0) > lim) | (abs(t1) > lim) | (abs(t2) > lim)
-            W[(ow + 0) * BLK + r] = a0 if sat else u0
-            W[(ow + 1) * BLK + r] = a1 if sat else u1
-            W[(ow + 2) * BLK + r] = a2 if sat else u2
+            W[ow * BLK + r] = a0 if sat else u0
+            W[(ow + ns) * BLK + r] = a1 if sat else u1
+            W[(ow + 2 * ns) * BLK + r] = a2 if sat else u2
         else:
-            W[(ow + 0) * BLK + r] = u0
-            W[(ow + 1) * BLK + r] = u1
-            W[(ow + 2) * BLK + r] = u2
+            W[ow * BLK + r] = u0
+            W[(ow + ns) * BLK + r] = u1
+            W[(ow + 2 * ns) * BLK + r] = u2
         # delay: the torque computed at k is applied from k + 1
         p0 = t0 if first else W[(OPT + 0) * BLK + r]
         p1 = t1 if first else W[(OPT + 1) * BLK + r]
@@ -232,10 +231,7 @@ def control_block(k, nr, W, rs, noisy, nx, width, terms, observer, inp, cfg, b0,
         W[(OS + 2) * BLK + r] = _clip_row(t2, lim)
     # 4. the laws' state update with this sample's freeze flags, then the next sample's
     for j in range(3):
-        law_update_block(
-            W, nx, N_INPUTS, oc + j * width, ox + j * nx, ov + j * N_INPUTS, ow + j, OFZ + j, ot,
-            terms,
-        )  # fmt: skip
+        law_update_block(W, nx, N_INPUTS, oc + j * width, osrc + j * ns, OFZ + j, ot, terms)
     for j in range(3):
         for r in range(nr):
             W[(OFZ + j) * BLK + r] = W[(OFZN + j) * BLK + r]

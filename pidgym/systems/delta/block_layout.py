@@ -59,15 +59,16 @@ NW_PLANT = OOUT + 3
 @inline_kernel
 def law_rows(nx, width):
     """Row offsets of the controller part for laws of ``nx`` states and ``width`` packed
-    numbers (:class:`pidgym.sim.linear_law.LawLayout`): ``(coef, x, v, u, w, scratch, nw)``.
+    numbers (:class:`pidgym.sim.linear_law.LawLayout`): ``(coef, src, ns, u, scratch, nw)``.
 
-    Joint ``j``'s packed law is at ``coef + j width``, its states at ``x + j nx``, its inputs
-    ``v = [e, r, ṙ, y]`` at ``v + 4 j``, its output at ``u + j``, the command it is fed at
-    ``w + j``; ``scratch`` holds ``nx`` rows; ``nw`` is the width of ``W`` in rows."""
+    Joint ``j``'s packed law is at ``coef + j width``; its law sources at
+    ``src + j ns`` (``ns = nx + 5`` rows: the ``nx`` states, the inputs
+    ``v = [e, r, ṙ, y]``, the command ``u_cmd`` it is fed, the order of the law's term
+    sources); its output at ``u + j``; ``scratch`` holds ``nx`` rows; ``nw`` is the width of
+    ``W`` in rows."""
     coef = NW_PLANT
-    x = coef + N_JOINTS * width
-    v = x + N_JOINTS * nx
-    u = v + N_JOINTS * N_INPUTS
-    w = u + N_JOINTS
-    scratch = w + N_JOINTS
-    return coef, x, v, u, w, scratch, scratch + nx
+    src = coef + N_JOINTS * width
+    ns = nx + N_INPUTS + 1
+    u = src + N_JOINTS * ns
+    scratch = u + N_JOINTS
+    return coef, src, ns, u, scratch, scratch + nx

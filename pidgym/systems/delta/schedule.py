@@ -115,7 +115,7 @@ class DeltaEpisodes(SegmentedEpisodes):
         self.contexts = contexts
         B = len(contexts)
         bnd = seg.boundaries(contexts[0])
-        self.sim = DeltaSegments(contexts, noise_seeds, bnd)
+        self.sim = DeltaSegments(contexts, noise_seeds, bnd, series=False)
         self.n_rows = B
         self.n_segments = self.sim.n_segments
         self.segment = 0
@@ -183,7 +183,7 @@ class DeltaEpisodes(SegmentedEpisodes):
         raw[:, 9:12] = sim.integrator_state()
         if sim.sample > 0:
             lim = np.array([c.plant.torque_limit or 10.0 for c in self.contexts])[:, None]
-            raw[:, 12:15] = sim.tau[:, sim.sample - 1] / lim
+            raw[:, 12:15] = sim.last_torque() / lim
         raw[:, 15] = np.where(self.known, self.carried[:, nxt], 0.0)
         return boundary_observation(raw, sim.div_step >= 0, _SCALE)
 

@@ -25,8 +25,9 @@ from pidgym.controllers.pid import PIDGains
 from pidgym.errors import ConfigError, ShapeError
 from pidgym.systems.delta.batch import as_rows3, block_inputs, draw_noise
 from pidgym.systems.delta.block import run_blocks_k, run_blocks_parallel_k
-from pidgym.systems.delta.block_layout import BLK, OQ, law_rows
+from pidgym.systems.delta.block_layout import BLK, OQ, OS, law_rows
 from pidgym.systems.delta.dispatch import _run_maybe_parallel
+from pidgym.systems.delta.metrics import METRIC_NAMES
 from pidgym.systems.delta.run import DeltaRun
 from pidgym.systems.delta.simulate import block_outputs, block_settings, block_state, pid_law
 
@@ -82,6 +83,9 @@ class DeltaSegments:
         Segment boundaries in samples, from 0 to ``T`` (:func:`move_boundaries`).
     parallel : bool, optional
         As :func:`pidgym.systems.delta.simulate.simulate_delta_law`.
+    series : bool
+        Keep the ``(B, T, 3)`` logs :attr:`theta`, :attr:`tau` (default). Without them a run
+        so far carries the in-kernel metrics only (what a scheduling episode's cost needs).
 
     Gain changes are bumpless in the integral action: at a boundary the integrator state of
     every joint is rescaled by ``Ki_old / Ki_new`` so that the integral term ``Ki·I`` of the
@@ -96,6 +100,7 @@ class DeltaSegments:
         noise_seeds: Sequence[int] | np.ndarray,
         boundaries,
         parallel: bool | None = None,
+        series: bool = True,
     ) -> None:
         scenarios = list(scenarios)
         B = len(scenarios)
@@ -120,7 +125,8 @@ class DeltaSegments:
             np.array([sc.noise_deg for sc in scenarios]), seeds, T
         )[:, np.minimum(bnd, T - 1)]
         self._state = None
-        self._out = block_outputs(B, T, True)
+        self.series = bool(series)
+        self._out = block_outputs(B, T, self.series)
         self.segment = 0
         self._ki: np.ndarray | None = None
 
@@ -135,14 +141,15 @@ class DeltaSegments:
         return self.segment >= self.n_segments
 
     @property
-    def theta(self) -> np.ndarray:
-        """Joint angles ``(B, T, 3)`` (rad) logged so far (NaN not yet simulated/diverged)."""
-        return self._out.theta_log
+    def theta(self) -> np.ndarray | None:
+        """Joint angles ``(B, T, 3)`` (rad) logged so far (NaN not yet simulated/diverged);
+        ``None`` without series."""
+        return self._out.theta_log if self.series else None
 
     @property
-    def tau(self) -> np.ndarray:
-        """Applied torques ``(B, T, 3)`` (N·m) logged so far."""
-        return self._out.tau_log
+    def tau(self) -> np.ndarray | None:
+        """Applied torques ``(B, T, 3)`` (N·m) logged so far; ``None`` without series."""
+        return self._out.tau_log if self.series else None
 
     @property
     def div_step(self) -> np.ndarray:
@@ -163,12 +170,19 @@ class DeltaSegments:
         v = np.stack([self._rows(OQ + 3 + j) for j in range(3)], axis=1)
         return q, v
 
+    def last_torque(self) -> np.ndarray:
+        """The torques ``(B, 3)`` (N·m) applied at the last simulated sample (0 before the
+        first segment; for a diverged row, what its masked lane computed)."""
+        if self._state is None:
+            return np.zeros((self.n_rows, 3))
+        return np.stack([self._rows(OS + j) for j in range(3)], axis=1)
+
     def integrator_state(self) -> np.ndarray:
         """The PID integrator states ``I (B, 3)`` (rad·s), zero before the first segment."""
         if self._state is None:
             return np.zeros((self.n_rows, 3))
-        ox, nx = self._x_rows()
-        return np.stack([self._rows(ox + j * nx + PID_INTEGRATOR) for j in range(3)], axis=1)
+        ox, ns = self._x_rows()
+        return np.stack([self._rows(ox + j * ns + PID_INTEGRATOR) for j in range(3)], axis=1)
 
     def noise_at(self, boundary: int) -> np.ndarray:
         """The measurement noise ``(B, 3)`` (rad) at the sample of boundary ``boundary``
@@ -176,8 +190,10 @@ class DeltaSegments:
         return self._noise_at_boundaries[:, boundary]
 
     def _x_rows(self) -> tuple[int, int]:
+        """Row of joint 0's first law state and the rows between joints."""
         nx, width = self._layout
-        return law_rows(nx, width)[1], nx
+        rows = law_rows(nx, width)
+        return rows[1], rows[2]
 
     def advance(self, gains: PIDGains, pv_plant: np.ndarray | None = None) -> None:
         """Simulate the next segment with ``gains`` (``(B,)`` or ``(B, 3)`` PIDGains) and,
@@ -191,11 +207,11 @@ class DeltaSegments:
         if self._state is None:
             self._state = block_state(B, law)
             self._layout = (law.layout.nx, law.layout.width)
-            self._cfg = block_settings(self._numerical, True, law)
+            self._cfg = block_settings(self._numerical, self.series, law)
         if self._ki is not None:
-            ox, nx = self._x_rows()
+            ox, ns = self._x_rows()
             for j in range(3):
-                x_i = self._rows(ox + j * nx + PID_INTEGRATOR)
+                x_i = self._rows(ox + j * ns + PID_INTEGRATOR)
                 x_i[:] = bumpless_integrator(x_i, self._ki[:, j], ki[:, j])
         self._ki = ki
         pv = self.pv_plant if pv_plant is None else np.ascontiguousarray(pv_plant, dtype=float)
@@ -214,17 +230,26 @@ class DeltaSegments:
 
     def run_so_far(self) -> DeltaRun:
         """The simulated part as a :class:`~pidgym.systems.delta.run.DeltaRun` over samples
-        ``[0, sample)`` (the whole run once :attr:`done`)."""
+        ``[0, sample)`` (the whole run once :attr:`done`), with the in-kernel metrics of those
+        samples and, with :attr:`series`, the logs."""
         n = self.sample
         ref = self.reference
-        if n == len(ref):
-            return DeltaRun(reference=ref, theta=self.theta, tau=self.tau, div_step=self.div_step)
-        cut = replace(
-            ref,
-            **{f: getattr(ref, f)[:n] for f in ("t", "X", "X_dot", "X_ddot", "theta")},
-            theta_dot=ref.theta_dot[:n],
-            theta_ddot=ref.theta_ddot[:n],
+        metrics = None
+        if self.segment > 0:
+            metrics = {
+                name: self._out.metrics[:, i, :].copy() for i, name in enumerate(METRIC_NAMES)
+            }
+        if n < len(ref):
+            ref = replace(
+                ref,
+                **{f: getattr(ref, f)[:n] for f in ("t", "X", "X_dot", "X_ddot", "theta")},
+                theta_dot=ref.theta_dot[:n],
+                theta_ddot=ref.theta_ddot[:n],
+            )
+        theta = tau = None
+        if self.series:
+            theta = np.ascontiguousarray(self._out.theta_log[:, :n])
+            tau = np.ascontiguousarray(self._out.tau_log[:, :n])
+        return DeltaRun(
+            reference=ref, theta=theta, tau=tau, div_step=self.div_step.copy(), metrics=metrics
         )
-        theta = np.ascontiguousarray(self.theta[:, :n])
-        tau = np.ascontiguousarray(self.tau[:, :n])
-        return DeltaRun(reference=cut, theta=theta, tau=tau, div_step=self.div_step.copy())
