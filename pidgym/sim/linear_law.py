@@ -284,7 +284,7 @@ def law_load_block(W, coef, b0, nr, j, oc):
             W[(oc + c) * LANES + r] = coef[b0 + r, j, c]
 
 
-@kernel
+@inline_kernel
 def law_init_block(W, nx, ni, oc, os):
     """First sample: states ``x = X0 v`` at rows ``os .. os + nx - 1`` from the inputs at
     ``os + nx .. os + nx + ni - 1`` (law at ``oc``, :func:`law_layout` offsets), every lane."""
@@ -342,7 +342,7 @@ def _store_lanes(W, o, s0, s1, s2, s3, s4, s5, s6, s7):
     W[o + 7] = s7
 
 
-@kernel
+@inline_kernel
 def law_output_block(W, oc, os, ou, terms):
     """``u = C x + D v`` of the ``LANES`` block rows into row ``ou``: law at ``oc``, its term
     sources (``nx`` states, ``ni`` inputs, the command) at rows ``os, os + 1, ...``;
@@ -352,7 +352,7 @@ def law_output_block(W, oc, os, ou, terms):
     _store_lanes(W, max(ou * LANES, 0), s0, s1, s2, s3, s4, s5, s6, s7)
 
 
-@kernel
+@inline_kernel
 def law_update_block(W, nx, ni, oc, os, ofz, ot, terms):
     """``x ← A x + B v + Bu u_cmd`` of the ``LANES`` block rows: law at ``oc``, its term
     sources (states, inputs, command) at rows ``os, os + 1, ...``; ``terms`` a

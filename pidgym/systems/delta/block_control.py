@@ -94,6 +94,60 @@ def _model_terms(W, r, th0, th1, th2, v0, v1, v2):
     )  # fmt: skip
 
 
+@inline_kernel
+def _torque_lane(W, r, ov, ow, ou, ns, ra0, ra1, ra2, first, delayed, realised):
+    """Step 3 of :func:`control_block` for row ``r``: ``u_cmd = ff·θ̈d + u``, the computed
+    torque, the command fed to the laws (the realised one while a torque saturates when
+    ``realised``), the delay, the next sample's freeze flags and the saturation."""
+    v0 = W[(OQ + 3) * BLK + r]
+    v1 = W[(OQ + 4) * BLK + r]
+    v2 = W[(OQ + 5) * BLK + r]
+    m0 = W[(ov + 3) * BLK + r]
+    m1 = W[(ov + ns + 3) * BLK + r]
+    m2 = W[(ov + 2 * ns + 3) * BLK + r]
+    e0 = W[(ov + 0) * BLK + r]
+    e1 = W[(ov + ns) * BLK + r]
+    e2 = W[(ov + 2 * ns) * BLK + r]
+    ffr = W[OFF * BLK + r]
+    u0 = ffr * ra0 + W[(ou + 0) * BLK + r]
+    u1 = ffr * ra1 + W[(ou + 1) * BLK + r]
+    u2 = ffr * ra2 + W[(ou + 2) * BLK + r]
+    M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2 = _model_terms(
+        W, r, m0, m1, m2, v0, v1, v2
+    )
+    t0, t1, t2 = ctc_from_terms(M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2, u0, u1, u2)
+    lim = W[OLIM * BLK + r]
+    if realised:
+        a0, a1, a2 = achieved_command_s(
+            M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2,
+            _clip_row(t0, lim), _clip_row(t1, lim), _clip_row(t2, lim),
+        )  # fmt: skip
+        sat = (abs(t0) > lim) | (abs(t1) > lim) | (abs(t2) > lim)
+        W[ow * BLK + r] = a0 if sat else u0
+        W[(ow + ns) * BLK + r] = a1 if sat else u1
+        W[(ow + 2 * ns) * BLK + r] = a2 if sat else u2
+    else:
+        W[ow * BLK + r] = u0
+        W[(ow + ns) * BLK + r] = u1
+        W[(ow + 2 * ns) * BLK + r] = u2
+    # delay: the torque computed at k is applied from k + 1
+    p0 = t0 if first else W[(OPT + 0) * BLK + r]
+    p1 = t1 if first else W[(OPT + 1) * BLK + r]
+    p2 = t2 if first else W[(OPT + 2) * BLK + r]
+    W[(OPT + 0) * BLK + r] = t0
+    W[(OPT + 1) * BLK + r] = t1
+    W[(OPT + 2) * BLK + r] = t2
+    t0 = p0 if delayed else t0
+    t1 = p1 if delayed else t1
+    t2 = p2 if delayed else t2
+    W[(OFZN + 0) * BLK + r] = 1.0 if ((abs(t0) >= lim) & (t0 * e0 > 0.0)) else 0.0
+    W[(OFZN + 1) * BLK + r] = 1.0 if ((abs(t1) >= lim) & (t1 * e1 > 0.0)) else 0.0
+    W[(OFZN + 2) * BLK + r] = 1.0 if ((abs(t2) >= lim) & (t2 * e2 > 0.0)) else 0.0
+    W[(OS + 0) * BLK + r] = _clip_row(t0, lim)
+    W[(OS + 1) * BLK + r] = _clip_row(t1, lim)
+    W[(OS + 2) * BLK + r] = _clip_row(t2, lim)
+
+
 @kernel
 def control_block(k, nr, W, rs, noisy, nx, width, terms, observer, inp, cfg, b0, out):
     """Sample ``k`` of every row of a block (module docstring).
@@ -177,58 +231,14 @@ def control_block(k, nr, W, rs, noisy, nx, width, terms, observer, inp, cfg, b0,
         if first:
             law_init_block(W, nx, N_INPUTS, oc + j * width, osrc + j * ns)
         law_output_block(W, oc + j * width, osrc + j * ns, ou + j, terms)
-    # 3. CTC input (eq. 21), computed torque (eq. 18), the laws' command, delay, saturation
-    feed_realised = observer & (not delayed)
-    for r in range(nr):
-        v0 = W[(OQ + 3) * BLK + r]
-        v1 = W[(OQ + 4) * BLK + r]
-        v2 = W[(OQ + 5) * BLK + r]
-        m0 = W[(ov + 3) * BLK + r]
-        m1 = W[(ov + ns + 3) * BLK + r]
-        m2 = W[(ov + 2 * ns + 3) * BLK + r]
-        e0 = W[(ov + 0) * BLK + r]
-        e1 = W[(ov + ns) * BLK + r]
-        e2 = W[(ov + 2 * ns) * BLK + r]
-        ffr = W[OFF * BLK + r]
-        u0 = ffr * ra0 + W[(ou + 0) * BLK + r]
-        u1 = ffr * ra1 + W[(ou + 1) * BLK + r]
-        u2 = ffr * ra2 + W[(ou + 2) * BLK + r]
-        M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2 = _model_terms(
-            W, r, m0, m1, m2, v0, v1, v2
-        )
-        t0, t1, t2 = ctc_from_terms(
-            M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2, u0, u1, u2
-        )
-        lim = W[OLIM * BLK + r]
-        if feed_realised:
-            a0, a1, a2 = achieved_command_s(
-                M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2,
-                _clip_row(t0, lim), _clip_row(t1, lim), _clip_row(t2, lim),
-            )  # fmt: skip
-            sat = (abs(t0) > lim) | (abs(t1) > lim) | (abs(t2) > lim)
-            W[ow * BLK + r] = a0 if sat else u0
-            W[(ow + ns) * BLK + r] = a1 if sat else u1
-            W[(ow + 2 * ns) * BLK + r] = a2 if sat else u2
-        else:
-            W[ow * BLK + r] = u0
-            W[(ow + ns) * BLK + r] = u1
-            W[(ow + 2 * ns) * BLK + r] = u2
-        # delay: the torque computed at k is applied from k + 1
-        p0 = t0 if first else W[(OPT + 0) * BLK + r]
-        p1 = t1 if first else W[(OPT + 1) * BLK + r]
-        p2 = t2 if first else W[(OPT + 2) * BLK + r]
-        W[(OPT + 0) * BLK + r] = t0
-        W[(OPT + 1) * BLK + r] = t1
-        W[(OPT + 2) * BLK + r] = t2
-        t0 = p0 if delayed else t0
-        t1 = p1 if delayed else t1
-        t2 = p2 if delayed else t2
-        W[(OFZN + 0) * BLK + r] = 1.0 if ((abs(t0) >= lim) & (t0 * e0 > 0.0)) else 0.0
-        W[(OFZN + 1) * BLK + r] = 1.0 if ((abs(t1) >= lim) & (t1 * e1 > 0.0)) else 0.0
-        W[(OFZN + 2) * BLK + r] = 1.0 if ((abs(t2) >= lim) & (t2 * e2 > 0.0)) else 0.0
-        W[(OS + 0) * BLK + r] = _clip_row(t0, lim)
-        W[(OS + 1) * BLK + r] = _clip_row(t1, lim)
-        W[(OS + 2) * BLK + r] = _clip_row(t2, lim)
+    # 3. CTC input (eq. 21), computed torque (eq. 18), the laws' command, delay, saturation;
+    # two loops so that each is branch-free (the realised command only for observers)
+    if observer & (not delayed):
+        for r in range(nr):
+            _torque_lane(W, r, ov, ow, ou, ns, ra0, ra1, ra2, first, delayed, True)
+    else:
+        for r in range(nr):
+            _torque_lane(W, r, ov, ow, ou, ns, ra0, ra1, ra2, first, delayed, False)
     # 4. the laws' state update with this sample's freeze flags, then the next sample's
     for j in range(3):
         law_update_block(W, nx, N_INPUTS, oc + j * width, osrc + j * ns, OFZ + j, ot, terms)
