@@ -1,8 +1,8 @@
 """The exported controllers run the Delta robot's closed loop exactly like pidgym's simulation.
 
 A Python-level driver steps the *same* plant model sample by sample, calling the kernels that
-:func:`pidgym.systems.delta.row.simulate_row_k` inlines (``ctc_row`` for eq. 18, ``_rk4_row`` for the
-RK4 sub-steps, ``_clip_row`` for the torque limit, ``disturbance_table_k`` and
+the one-row kernel of ``scripts/delta_row_kernels.py`` inlines (``ctc_row`` for eq. 18,
+``_rk4_row`` for the RK4 sub-steps, ``_clip_row`` for the torque limit, ``disturbance_table_k`` and
 ``draw_noise``), with the PID part supplied by a pluggable controller:
 
 1. pidgym's own :class:`~pidgym.controllers.pid.DiscretePID` (the driver's freeze flags follow
@@ -60,7 +60,7 @@ def drive(controller, scenario, seed: int, n_samples: int | None = None) -> Delt
 
     ``controller.step(e)`` gets the three joint errors (rad) and returns the three PID
     outputs (rad/s²); ``controller.report(tau)`` then gets the unsaturated applied torques
-    (N·m). Mirrors :func:`pidgym.systems.delta.row.simulate_row_k` line by line.
+    (N·m). Mirrors the one-row kernel of ``scripts/delta_row_kernels.py`` line by line.
     """
     ref = reference_for(scenario)
     nt_full = len(ref)

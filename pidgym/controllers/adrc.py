@@ -25,7 +25,7 @@ over the sample, ``z[k+1] = Φ z[k] + Γ_u u_cmd[k] + Γ_y y[k]`` with ``Φ = ex
 estimate, no direct feed-through of ``y[k]``). ``method="tustin"`` uses the bilinear
 ``Φ, Γ`` of the ESO instead, with the same predictive output. No state is an integrator:
 saturation is left to the observer; the Delta simulator feeds it, while a torque saturates,
-the command the clipped torque realises (:mod:`pidgym.systems.delta.structure_loop`). The ESO starts
+the command the clipped torque realises (:mod:`pidgym.systems.delta.block`). The ESO starts
 at ``z = [y0, 0, 0]`` (the first measurement).
 """
 

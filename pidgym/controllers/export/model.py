@@ -20,7 +20,7 @@ description; nothing else is needed to run the controller.
 Anti-windup (:class:`AntiWindup`) acts on named integrator states:
 
 ``"conditional"`` (conditional integration, the rule of
-:func:`pidgym.systems.delta.row.simulate_row_k`)
+:func:`pidgym.systems.delta.block.run_blocks_k`)
     With ``v[k]`` the *unsaturated* monitored signal, ``[v_min, v_max]`` its limits and
     ``d[k] = w · e[k]`` the error direction (``w`` the ``direction`` weights, ``[1]`` for a
     one-input PID), the integrator states are held during the *next* step

@@ -2,7 +2,7 @@
 
 The matrices come from :func:`pidgym.controllers.pid.discretize` (one implementation of the
 formulas); the anti-windup is the simulation's conditional integration of ``I`` on the joint
-torque (:func:`pidgym.systems.delta.row.simulate_row_k`).
+torque (:func:`pidgym.systems.delta.block.run_blocks_k`).
 """
 
 from __future__ import annotations

@@ -2,7 +2,8 @@
 
 The matrices are those of the structure's own
 :meth:`~pidgym.controllers.structure_base.ControllerStructure.discretize` (the realisation
-:func:`pidgym.systems.delta.structure_loop.simulate_delta_structure` runs), copied, not recomputed:
+the simulation runs, e.g. :func:`pidgym.systems.delta.block.run_blocks_k`), copied, not
+recomputed:
 per joint ``u = Cd x + Dd v``, ``x+ = Ad x + Bd v + Bu u_cmd`` with ``v = [e, r, ṙ, y]``.
 Inputs whose columns are zero in ``Bd``, ``Dd`` and the initial-state rule are dropped
 (``e`` is kept while an integrator is held by the anti-windup, whose direction is the
