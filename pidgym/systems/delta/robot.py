@@ -15,10 +15,10 @@ Kernels (compiled, 2-D float64 inputs, NaN rows instead of exceptions)
 The physics is written once, in scalar row helpers (``_fk_row``, ``_kinematics_row``,
 ``_dynamics_row``, ``_accel_row``, ...: floats in, tuples out, no arrays, no allocation); each
 batched kernel below is a thin loop over the rows calling them, and the closed-loop simulation
-(:mod:`pidgym.systems.delta.simulate`) calls the same helpers one row at a time (compiled:
-≈0.11 µs per row for the forward dynamics, ≈0.04 µs for the FK). Degenerate rows (unreachable pose, legs that
-cannot close, singular matrices, non-finite input) come back as NaN; every division is
-guarded because compiled numba raises on a scalar division by zero.
+(:mod:`pidgym.systems.delta.block`) calls the same helpers lane by lane (compiled: ≈0.11 µs
+per row for the forward dynamics, ≈0.04 µs for the FK). Degenerate rows (unreachable pose,
+legs that cannot close, singular matrices, non-finite input) come back as NaN; every division
+is guarded because compiled numba raises on a scalar division by zero.
 
 * :func:`ik_k` ``(P, pv) -> theta`` inverse kinematics, NaN row when unreachable
 * :func:`fk_k` ``(theta, pv) -> P`` forward kinematics, NaN row when the legs cannot close
