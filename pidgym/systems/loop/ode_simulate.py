@@ -19,19 +19,18 @@ stopped and frozen at the operating point.
 from __future__ import annotations
 
 import functools
-import math
 from typing import Any
 
 import numpy as np
 
-from pidgym.controllers.loop_pid import LoopPIDConfig, loop_pid_discrete_controller
+from pidgym.controllers.loop_pid import LoopPIDConfig
 from pidgym.controllers.structure_base import DiscreteController
 from pidgym.errors import ConfigError, ShapeError
 from pidgym.jit import is_compiled
 from pidgym.systems.loop.discrete_law import law_block, law_first, law_step
 from pidgym.systems.loop.metrics import METRIC_NAMES, N_METRICS, series_metrics_k
 from pidgym.systems.loop.ode_plant import ODEPlant, operating_point
-from pidgym.systems.loop.simulate import LoopSimResult
+from pidgym.systems.loop.simulate import LoopSimResult, resolve_loop_controller
 
 
 def _ode_loop(
@@ -172,21 +171,10 @@ def simulate_ode_loop(
     if not (isinstance(substeps, int | np.integer) and substeps >= 1):
         raise ConfigError(f"substeps must be an integer >= 1, got {substeps!r}")
     h = float(config.period)
-    if controller is None:
-        if gains is None:
-            raise ConfigError("simulate_ode_loop needs gains (n, 4) or a DiscreteController")
-        gains = np.ascontiguousarray(gains, dtype=float)
-        if gains.ndim != 2 or gains.shape[1] != 4:
-            raise ShapeError(f"gains must have shape (n, 4) (kp, ki, kd, tf), got {gains.shape}")
-        controller = loop_pid_discrete_controller(gains, config)
-    elif abs(controller.ts - h) > 1e-12 * h:
-        raise ConfigError(
-            f"the controller is discretised at {controller.ts} s; the loop runs at {h} s"
-        )
+    controller, n_steps = resolve_loop_controller(
+        gains, controller, config, horizon, "simulate_ode_loop"
+    )
     n = controller.n
-    if not (math.isfinite(horizon) and horizon >= h):
-        raise ConfigError(f"horizon must be >= the control period {h} s, got {horizon}")
-    n_steps = int(round(horizon / h))
     noise_a = np.zeros((n, 0)) if noise is None else np.ascontiguousarray(noise, dtype=float)
     if noise is not None and noise_a.shape != (n, n_steps + 1):
         raise ShapeError(f"noise must have shape {(n, n_steps + 1)}, got {noise_a.shape}")

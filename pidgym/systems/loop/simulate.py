@@ -287,6 +287,37 @@ def simulate_loop_parallel_k(
         )  # fmt: skip
 
 
+def resolve_loop_controller(
+    gains: np.ndarray | None,
+    controller: DiscreteController | None,
+    config: LoopPIDConfig,
+    horizon: float,
+    caller: str,
+) -> tuple[DiscreteController, int]:
+    """The realisation a loop simulation runs and its number of control samples.
+
+    ``gains (n, 4)`` (``kp, ki, kd, tf``) build the loop PI/PID's realisation
+    (:func:`~pidgym.controllers.loop_pid.loop_pid_discrete_controller`); otherwise
+    ``controller`` must be discretised at ``config.period`` (s). ``horizon`` (s) must cover at
+    least one period. One-line errors name ``caller``'s argument.
+    """
+    h = float(config.period)
+    if controller is None:
+        if gains is None:
+            raise ConfigError(f"{caller} needs gains (n, 4) or a DiscreteController")
+        gains = np.ascontiguousarray(gains, dtype=float)
+        if gains.ndim != 2 or gains.shape[1] != 4:
+            raise ShapeError(f"gains must have shape (n, 4) (kp, ki, kd, tf), got {gains.shape}")
+        controller = loop_pid_discrete_controller(gains, config)
+    elif abs(controller.ts - h) > 1e-12 * h:
+        raise ConfigError(
+            f"the controller is discretised at {controller.ts} s; the loop runs at {h} s"
+        )
+    if not (np.isfinite(horizon) and horizon >= h):
+        raise ConfigError(f"horizon must be >= the control period {h} s, got {horizon}")
+    return controller, int(round(horizon / h))
+
+
 @dataclass(frozen=True, eq=False)
 class LoopSimResult:
     """Per-row results of :func:`simulate_loop`.
@@ -354,21 +385,10 @@ def simulate_loop(
         ``config.period``).
     """
     h = float(config.period)
-    if controller is None:
-        if gains is None:
-            raise ConfigError("simulate_loop needs gains (n, 4) or a DiscreteController")
-        gains = np.ascontiguousarray(gains, dtype=float)
-        if gains.ndim != 2 or gains.shape[1] != 4:
-            raise ShapeError(f"gains must have shape (n, 4) (kp, ki, kd, tf), got {gains.shape}")
-        controller = loop_pid_discrete_controller(gains, config)
-    elif abs(controller.ts - h) > 1e-12 * h:
-        raise ConfigError(
-            f"the controller is discretised at {controller.ts} s; the loop runs at {h} s"
-        )
+    controller, n_steps = resolve_loop_controller(
+        gains, controller, config, horizon, "simulate_loop"
+    )
     n = controller.n
-    if not (np.isfinite(horizon) and horizon >= h):
-        raise ConfigError(f"horizon must be >= the control period {h} s, got {horizon}")
-    n_steps = int(round(horizon / h))
     n_p = plants["Phi"].shape[0]
     if pidx is None:
         pidx = np.zeros(n, np.int64) if n_p == 1 else np.arange(n, dtype=np.int64)
