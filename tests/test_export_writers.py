@@ -307,7 +307,9 @@ def test_best_json_free_tf_and_scenario_settings(tmp_path):
 def test_best_json_errors():
     with pytest.raises(ConfigError, match="tf = 'free'"):
         controller_from_best(_record({"kp": 1.0, "ti": 1.0, "td": 0.1}, "free"))
-    with pytest.raises(ConfigError, match="plant 'exo'"):
+    # a record is judged by what it describes, not by its plant's name: gains of another
+    # layout are refused naming the missing gain
+    with pytest.raises(ConfigError, match="lacks 'kp'"):
         controller_from_best({**_record({}), "plant": "exo"})
     with pytest.raises(ConfigError, match="lacks 'td'"):
         controller_from_best(_record({"kp": 1.0, "ti": 1.0}))

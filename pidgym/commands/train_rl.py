@@ -88,6 +88,12 @@ def env_kwargs_from_args(args: argparse.Namespace) -> dict[str, Any]:
         if not args.waypoints.exists():
             raise FileNotFoundError(f"waypoint file {args.waypoints} does not exist")
         kw["waypoints"] = str(args.waypoints)
+        from pidgym.envs.registration import ENV_PROBLEMS, SCHEDULE_ENV_PROBLEMS
+        from pidgym.problems.registry import check_problem_options
+
+        problem = {**ENV_PROBLEMS, **SCHEDULE_ENV_PROBLEMS}.get(args.env_id)
+        if problem is not None:  # the problem's own check (e.g. the path's size), named by flag
+            check_problem_options(problem, {"waypoints": kw["waypoints"]}, "--waypoints")
     return kw
 
 
