@@ -106,10 +106,10 @@ def _block_run(law, v, u_cmd, freeze):
                 W[ow * LANES + r] = u_cmd[b0 + r, k]
                 W[ofz * LANES + r] = freeze[b0 + r, k]
             if k == 0:
-                law_init_block(W, nx, ni, oc, os_)
-            law_output_block(W, oc, os_, ou, law.terms)
+                law_init_block(W, nx, ni, oc, os_, ov)
+            law_output_block(W, nx, oc, os_, ov, ou, law.terms)
             out[b0 : b0 + nr, k] = W[ou * LANES : ou * LANES + nr]
-            law_update_block(W, nx, ni, oc, os_, ofz, ot, law.terms)
+            law_update_block(W, nx, ni, oc, os_, ov, ofz, ot, law.terms)
     return out
 
 

@@ -26,8 +26,10 @@ and then runs the three block steps below on it.
 **Row-block form.** The block steps work on a flat work array ``W`` in which value ``m`` of
 block lane ``r`` is ``W[m * LANES + r]`` (the layout of a row-block SIMD kernel, :data:`LANES`
 rows per block). The caller gives the offsets (in rows of ``W``) of the coefficients, of the
-law's sources (its ``nx`` states, then its ``ni`` inputs, then the command ``u_cmd``, in
-consecutive rows), of the output and of the scratch rows. The output and the update evaluate only
+law's states (``nx`` consecutive rows), of its inputs (its ``ni`` inputs, then the command
+``u_cmd``, in consecutive rows), of the output and of the scratch rows; so the inputs can sit
+at rows fixed at compile time whatever ``nx``, and the caller's row loops that write them
+keep constant offsets. The output and the update evaluate only
 the products whose coefficient is non-zero in some row or channel of the batch
 (:class:`LawTerms`, found once when packing: a FOPID's 20-state Oustaloup realisation has 140
 of its 500 update products), the ``LANES`` sums held in registers.
@@ -285,29 +287,36 @@ def law_load_block(W, coef, b0, nr, j, oc):
 
 
 @inline_kernel
-def law_init_block(W, nx, ni, oc, os):
-    """First sample: states ``x = X0 v`` at rows ``os .. os + nx - 1`` from the inputs at
-    ``os + nx .. os + nx + ni - 1`` (law at ``oc``, :func:`law_layout` offsets), every lane."""
+def law_init_block(W, nx, ni, oc, ox, ov):
+    """First sample: states ``x = X0 v`` at rows ``ox .. ox + nx - 1`` from the inputs at
+    ``ov .. ov + ni - 1`` (law at ``oc``, :func:`law_layout` offsets), every lane."""
     o0 = oc + nx * nx + nx * ni + nx + nx + ni + nx  # LawLayout.x0
-    ov = os + nx
     for i in range(nx):
         for r in range(LANES):
-            W[(os + i) * LANES + r] = W[(o0 + i * ni) * LANES + r] * W[ov * LANES + r]
+            W[(ox + i) * LANES + r] = W[(o0 + i * ni) * LANES + r] * W[ov * LANES + r]
         for q in range(1, ni):
             for r in range(LANES):
-                W[(os + i) * LANES + r] += (
+                W[(ox + i) * LANES + r] += (
                     W[(o0 + i * ni + q) * LANES + r] * W[(ov + q) * LANES + r]
                 )
 
 
 @inline_kernel
-def _sum_products(W, oc, os, cols, t0, t1):
+def _source_row(ox, ov, nx, s):
+    """Row of term source ``s``: state ``s`` at ``ox + s`` for ``s < nx``, else input (or the
+    command, the entry after the inputs) ``s - nx`` at ``ov + s - nx``."""
+    return ox + s if s < nx else ov + (s - nx)
+
+
+@inline_kernel
+def _sum_products(W, oc, ox, ov, nx, cols, t0, t1):
     """The ``LANES`` sums of the products ``t0 .. t1 - 1`` of a :class:`LawTerms` table
-    (``cols[t, -2]`` the coefficient offset, ``cols[t, -1]`` the source), in order."""
+    (``cols[t, -2]`` the coefficient offset, ``cols[t, -1]`` the source, at
+    :func:`_source_row`), in order."""
     if t1 <= t0:
         return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     a = max((oc + cols[t0, -2]) * LANES, 0)
-    x = max((os + cols[t0, -1]) * LANES, 0)
+    x = max(_source_row(ox, ov, nx, cols[t0, -1]) * LANES, 0)
     s0 = W[a] * W[x]
     s1 = W[a + 1] * W[x + 1]
     s2 = W[a + 2] * W[x + 2]
@@ -318,7 +327,7 @@ def _sum_products(W, oc, os, cols, t0, t1):
     s7 = W[a + 7] * W[x + 7]
     for t in range(t0 + 1, t1):
         a = max((oc + cols[t, -2]) * LANES, 0)
-        x = max((os + cols[t, -1]) * LANES, 0)
+        x = max(_source_row(ox, ov, nx, cols[t, -1]) * LANES, 0)
         s0 += W[a] * W[x]
         s1 += W[a + 1] * W[x + 1]
         s2 += W[a + 2] * W[x + 2]
@@ -343,32 +352,33 @@ def _store_lanes(W, o, s0, s1, s2, s3, s4, s5, s6, s7):
 
 
 @inline_kernel
-def law_output_block(W, oc, os, ou, terms):
-    """``u = C x + D v`` of the ``LANES`` block rows into row ``ou``: law at ``oc``, its term
-    sources (``nx`` states, ``ni`` inputs, the command) at rows ``os, os + 1, ...``;
-    ``terms`` a :class:`LawTerms` (the non-zero products, states first, then inputs)."""
-    s0, s1, s2, s3, s4, s5, s6, s7 = _sum_products(W, oc, os, terms.output, 0,
+def law_output_block(W, nx, oc, ox, ov, ou, terms):
+    """``u = C x + D v`` of the ``LANES`` block rows into row ``ou``: law at ``oc``, its
+    ``nx`` states at rows ``ox, ox + 1, ...``, its ``ni`` inputs then the command at rows
+    ``ov, ov + 1, ...``; ``terms`` a :class:`LawTerms` (the non-zero products, states first,
+    then inputs)."""
+    s0, s1, s2, s3, s4, s5, s6, s7 = _sum_products(W, oc, ox, ov, nx, terms.output, 0,
                                                    terms.output.shape[0])  # fmt: skip
     _store_lanes(W, max(ou * LANES, 0), s0, s1, s2, s3, s4, s5, s6, s7)
 
 
 @inline_kernel
-def law_update_block(W, nx, ni, oc, os, ofz, ot, terms):
-    """``x ← A x + B v + Bu u_cmd`` of the ``LANES`` block rows: law at ``oc``, its term
-    sources (states, inputs, command) at rows ``os, os + 1, ...``; ``terms`` a
-    :class:`LawTerms` (the non-zero products in summation order). States whose hold mask is
-    set keep their value where the freeze flag at row ``ofz`` is non-zero. Rows
+def law_update_block(W, nx, ni, oc, ox, ov, ofz, ot, terms):
+    """``x ← A x + B v + Bu u_cmd`` of the ``LANES`` block rows: law at ``oc``, its states at
+    rows ``ox, ox + 1, ...``, its inputs then the command at rows ``ov, ov + 1, ...``;
+    ``terms`` a :class:`LawTerms` (the non-zero products in summation order). States whose
+    hold mask is set keep their value where the freeze flag at row ``ofz`` is non-zero. Rows
     ``ot .. ot + nx - 1`` are scratch."""
     o_h = oc + nx * nx + nx * ni + nx + nx + ni  # LawLayout.hold
     for i in range(nx):
         s0, s1, s2, s3, s4, s5, s6, s7 = _sum_products(
-            W, oc, os, terms.update, terms.starts[i], terms.starts[i + 1]
+            W, oc, ox, ov, nx, terms.update, terms.starts[i], terms.starts[i + 1]
         )
         _store_lanes(W, max((ot + i) * LANES, 0), s0, s1, s2, s3, s4, s5, s6, s7)
     fz = max(ofz * LANES, 0)
     for i in range(nx):
         h = max((o_h + i) * LANES, 0)
-        x = max((os + i) * LANES, 0)
+        x = max((ox + i) * LANES, 0)
         t = max((ot + i) * LANES, 0)
         for r in range(LANES):
             held = (W[fz + r] != 0.0) & (W[h + r] != 0.0)

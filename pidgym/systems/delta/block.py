@@ -8,8 +8,8 @@ delay, anti-windup, saturation, RK4 with the torque held) run on blocks of up to
 
 * structure of arrays in one flat work array per block: variable ``m`` of row ``r`` at
   ``W[m * BLK + r]`` (:mod:`pidgym.systems.delta.block_layout`): state, torques, the rows'
-  plant/model coefficients, metric sums, flags, then the laws' coefficients, states and
-  inputs;
+  plant/model coefficients, metric sums, flags, the laws' inputs, commands and outputs (all
+  at compile-time offsets), then the laws' coefficients and states (offsets set by ``nx``);
 * the time loop outside, and per sample short loops over the block's rows whose bodies are
   branch-free (the control sample :func:`~pidgym.systems.delta.block_control.control_block`,
   the RK4 sub-step :func:`~pidgym.systems.delta.block_rk4.rk4_block`), compiled into packed

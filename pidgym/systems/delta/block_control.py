@@ -34,6 +34,7 @@ from pidgym.sim.linear_law import (
 )
 from pidgym.systems.delta.block_layout import (
     BLK,
+    N_SOURCES,
     NAN,
     OA,
     OAL,
@@ -50,6 +51,9 @@ from pidgym.systems.delta.block_layout import (
     OPT,
     OQ,
     OS,
+    OU,
+    OV,
+    OW,
     RAD2DEG,
     law_rows,
 )
@@ -95,23 +99,23 @@ def _model_terms(W, r, th0, th1, th2, v0, v1, v2):
 
 
 @inline_kernel
-def _torque_lane(W, r, ov, ow, ou, ns, ra0, ra1, ra2, first, delayed, realised):
+def _torque_lane(W, r, ra0, ra1, ra2, first, delayed, realised):
     """Step 3 of :func:`control_block` for row ``r``: ``u_cmd = ff·θ̈d + u``, the computed
     torque, the command fed to the laws (the realised one while a torque saturates when
     ``realised``), the delay, the next sample's freeze flags and the saturation."""
     v0 = W[(OQ + 3) * BLK + r]
     v1 = W[(OQ + 4) * BLK + r]
     v2 = W[(OQ + 5) * BLK + r]
-    m0 = W[(ov + 3) * BLK + r]
-    m1 = W[(ov + ns + 3) * BLK + r]
-    m2 = W[(ov + 2 * ns + 3) * BLK + r]
-    e0 = W[(ov + 0) * BLK + r]
-    e1 = W[(ov + ns) * BLK + r]
-    e2 = W[(ov + 2 * ns) * BLK + r]
+    m0 = W[(OV + 3) * BLK + r]
+    m1 = W[(OV + N_SOURCES + 3) * BLK + r]
+    m2 = W[(OV + 2 * N_SOURCES + 3) * BLK + r]
+    e0 = W[(OV + 0) * BLK + r]
+    e1 = W[(OV + N_SOURCES) * BLK + r]
+    e2 = W[(OV + 2 * N_SOURCES) * BLK + r]
     ffr = W[OFF * BLK + r]
-    u0 = ffr * ra0 + W[(ou + 0) * BLK + r]
-    u1 = ffr * ra1 + W[(ou + 1) * BLK + r]
-    u2 = ffr * ra2 + W[(ou + 2) * BLK + r]
+    u0 = ffr * ra0 + W[(OU + 0) * BLK + r]
+    u1 = ffr * ra1 + W[(OU + 1) * BLK + r]
+    u2 = ffr * ra2 + W[(OU + 2) * BLK + r]
     M00, M01, M02, M11, M12, M22, c0, c1, c2, n0, n1, n2 = _model_terms(
         W, r, m0, m1, m2, v0, v1, v2
     )
@@ -123,13 +127,13 @@ def _torque_lane(W, r, ov, ow, ou, ns, ra0, ra1, ra2, first, delayed, realised):
             _clip_row(t0, lim), _clip_row(t1, lim), _clip_row(t2, lim),
         )  # fmt: skip
         sat = (abs(t0) > lim) | (abs(t1) > lim) | (abs(t2) > lim)
-        W[ow * BLK + r] = a0 if sat else u0
-        W[(ow + ns) * BLK + r] = a1 if sat else u1
-        W[(ow + 2 * ns) * BLK + r] = a2 if sat else u2
+        W[(OW + 0) * BLK + r] = a0 if sat else u0
+        W[(OW + N_SOURCES) * BLK + r] = a1 if sat else u1
+        W[(OW + 2 * N_SOURCES) * BLK + r] = a2 if sat else u2
     else:
-        W[ow * BLK + r] = u0
-        W[(ow + ns) * BLK + r] = u1
-        W[(ow + 2 * ns) * BLK + r] = u2
+        W[(OW + 0) * BLK + r] = u0
+        W[(OW + N_SOURCES) * BLK + r] = u1
+        W[(OW + 2 * N_SOURCES) * BLK + r] = u2
     # delay: the torque computed at k is applied from k + 1
     p0 = t0 if first else W[(OPT + 0) * BLK + r]
     p1 = t1 if first else W[(OPT + 1) * BLK + r]
@@ -178,9 +182,7 @@ def control_block(k, nr, W, rs, noisy, nx, width, terms, observer, inp, cfg, b0,
     out : DeltaBlockOutputs
         ``theta_log``, ``tau_log`` written at ``[b0 + r, k]`` when ``cfg.want_log``.
     """
-    oc, osrc, ns, ou, ot, _ = law_rows(nx, width)
-    ov = osrc + nx  # joint j's inputs at ov + j ns, its command at ov + j ns + 4
-    ow = ov + N_INPUTS
+    oc, ox, _, ot, _ = law_rows(nx, width)
     rq0, rq1, rq2 = inp.ref_q[k, 0], inp.ref_q[k, 1], inp.ref_q[k, 2]
     rd0, rd1, rd2 = inp.ref_qd[k, 0], inp.ref_qd[k, 1], inp.ref_qd[k, 2]
     ra0, ra1, ra2 = inp.ref_qdd[k, 0], inp.ref_qdd[k, 1], inp.ref_qdd[k, 2]
@@ -214,34 +216,36 @@ def control_block(k, nr, W, rs, noisy, nx, width, terms, observer, inp, cfg, b0,
         m0 = q0 + W[(ON + 0) * BLK + r]
         m1 = q1 + W[(ON + 1) * BLK + r]
         m2 = q2 + W[(ON + 2) * BLK + r]
-        W[(ov + 0) * BLK + r] = rq0 - m0
-        W[(ov + 1) * BLK + r] = rq0
-        W[(ov + 2) * BLK + r] = rd0
-        W[(ov + 3) * BLK + r] = m0
-        W[(ov + ns) * BLK + r] = rq1 - m1
-        W[(ov + ns + 1) * BLK + r] = rq1
-        W[(ov + ns + 2) * BLK + r] = rd1
-        W[(ov + ns + 3) * BLK + r] = m1
-        W[(ov + 2 * ns) * BLK + r] = rq2 - m2
-        W[(ov + 2 * ns + 1) * BLK + r] = rq2
-        W[(ov + 2 * ns + 2) * BLK + r] = rd2
-        W[(ov + 2 * ns + 3) * BLK + r] = m2
+        W[(OV + 0) * BLK + r] = rq0 - m0
+        W[(OV + 1) * BLK + r] = rq0
+        W[(OV + 2) * BLK + r] = rd0
+        W[(OV + 3) * BLK + r] = m0
+        W[(OV + N_SOURCES) * BLK + r] = rq1 - m1
+        W[(OV + N_SOURCES + 1) * BLK + r] = rq1
+        W[(OV + N_SOURCES + 2) * BLK + r] = rd1
+        W[(OV + N_SOURCES + 3) * BLK + r] = m1
+        W[(OV + 2 * N_SOURCES) * BLK + r] = rq2 - m2
+        W[(OV + 2 * N_SOURCES + 1) * BLK + r] = rq2
+        W[(OV + 2 * N_SOURCES + 2) * BLK + r] = rd2
+        W[(OV + 2 * N_SOURCES + 3) * BLK + r] = m2
     # 2. the laws' outputs
     for j in range(3):
         if first:
-            law_init_block(W, nx, N_INPUTS, oc + j * width, osrc + j * ns)
-        law_output_block(W, oc + j * width, osrc + j * ns, ou + j, terms)
+            law_init_block(W, nx, N_INPUTS, oc + j * width, ox + j * nx, OV + j * N_SOURCES)
+        law_output_block(W, nx, oc + j * width, ox + j * nx, OV + j * N_SOURCES, OU + j, terms)
     # 3. CTC input (eq. 21), computed torque (eq. 18), the laws' command, delay, saturation;
     # two loops so that each is branch-free (the realised command only for observers)
     if observer & (not delayed):
         for r in range(nr):
-            _torque_lane(W, r, ov, ow, ou, ns, ra0, ra1, ra2, first, delayed, True)
+            _torque_lane(W, r, ra0, ra1, ra2, first, delayed, True)
     else:
         for r in range(nr):
-            _torque_lane(W, r, ov, ow, ou, ns, ra0, ra1, ra2, first, delayed, False)
+            _torque_lane(W, r, ra0, ra1, ra2, first, delayed, False)
     # 4. the laws' state update with this sample's freeze flags, then the next sample's
     for j in range(3):
-        law_update_block(W, nx, N_INPUTS, oc + j * width, osrc + j * ns, OFZ + j, ot, terms)
+        law_update_block(
+            W, nx, N_INPUTS, oc + j * width, ox + j * nx, OV + j * N_SOURCES, OFZ + j, ot, terms
+        )
     for j in range(3):
         for r in range(nr):
             W[(OFZ + j) * BLK + r] = W[(OFZN + j) * BLK + r]

@@ -2,11 +2,14 @@
 
 A block of at most :data:`BLK` rows keeps every variable in one flat work array ``W``,
 variable ``m`` of row ``r`` at ``W[m * BLK + r]`` (docs/performance.md, "Round 2b"). This
-module holds the block size, the row offsets of the plant part ``OQ`` ... ``OOUT`` (fixed
-at compile time, width :data:`NW_PLANT`) and :func:`law_rows`, the offsets of the controller
-part that follows it, which depend on the number of controller states ``nx``: the three
-joints' packed linear laws (:mod:`pidgym.sim.linear_law`), their states, inputs ``v``,
-outputs ``u``, the commands ``u_cmd`` the laws are fed and one scratch row per state.
+module holds the block size, the row offsets fixed at compile time (the plant part ``OQ`` ...
+``OOUT``, then the controller's inputs ``v``, the commands ``u_cmd`` the laws are fed and
+their outputs ``u``, :data:`OV`, :data:`OU`; width :data:`NW_FIXED`) and :func:`law_rows`,
+the offsets of the part that follows, which depend on the number of controller states
+``nx``: the three joints' packed linear laws (:mod:`pidgym.sim.linear_law`), their states and
+one scratch row per state. The rows that the vectorised row loops of the control sample
+touch are all at constant offsets, so LLVM proves that their stores and loads do not overlap
+without run-time checks.
 
 The RK4 step on ``W`` is in :mod:`pidgym.systems.delta.block_rk4`, the control sample in
 :mod:`pidgym.systems.delta.block_control`, the time loop in :mod:`pidgym.systems.delta.block`.
@@ -53,22 +56,28 @@ ONF = OA + 24  # NaN flags of the maxima (9)
 OIN = ONF + 9  # forward-dynamics input: θ (3), θ̇ (3), net torque (3)
 OOUT = OIN + 9  # forward-dynamics output θ̈ (3)
 NW_PLANT = OOUT + 3
-"""Rows of the plant part; the controller part starts here (:func:`law_rows`)."""
+"""Rows of the plant part."""
+
+# the controller's inputs and outputs, at rows fixed whatever the laws' size
+N_SOURCES = N_INPUTS + 1
+"""Input rows of a joint's law: ``v = [e, r, ṙ, y]`` then the command ``u_cmd`` it is fed."""
+OV = NW_PLANT  # joint j's law inputs v (4) and command u_cmd at OV + N_SOURCES j
+OW = OV + N_INPUTS  # joint j's command u_cmd at OW + N_SOURCES j
+OU = OV + N_JOINTS * N_SOURCES  # the laws' outputs u (3)
+NW_FIXED = OU + N_JOINTS
+"""Rows at compile-time offsets; the laws' coefficients and states follow (:func:`law_rows`)."""
 
 
 @inline_kernel
 def law_rows(nx, width):
-    """Row offsets of the controller part for laws of ``nx`` states and ``width`` packed
-    numbers (:class:`pidgym.sim.linear_law.LawLayout`): ``(coef, src, ns, u, scratch, nw)``.
+    """Row offsets of the laws' part for laws of ``nx`` states and ``width`` packed numbers
+    (:class:`pidgym.sim.linear_law.LawLayout`): ``(coef, x, nx, scratch, nw)``.
 
-    Joint ``j``'s packed law is at ``coef + j width``; its law sources at
-    ``src + j ns`` (``ns = nx + 5`` rows: the ``nx`` states, the inputs
-    ``v = [e, r, ṙ, y]``, the command ``u_cmd`` it is fed, the order of the law's term
-    sources); its output at ``u + j``; ``scratch`` holds ``nx`` rows; ``nw`` is the width of
-    ``W`` in rows."""
-    coef = NW_PLANT
-    src = coef + N_JOINTS * width
-    ns = nx + N_INPUTS + 1
-    u = src + N_JOINTS * ns
-    scratch = u + N_JOINTS
-    return coef, src, ns, u, scratch, scratch + nx
+    Joint ``j``'s packed law is at ``coef + j width``, its ``nx`` states at ``x + j nx``
+    (the third entry is the rows between joints' states); ``scratch`` holds ``nx`` rows;
+    ``nw`` is the width of ``W`` in rows. Its inputs and output are at the fixed rows
+    :data:`OV` and :data:`OU`."""
+    coef = NW_FIXED
+    x = coef + N_JOINTS * width
+    scratch = x + N_JOINTS * nx
+    return coef, x, nx, scratch, scratch + nx
