@@ -25,12 +25,13 @@ frequency=False).evaluate`` (the 12 s robust episode, metrics and cost, no frequ
 for ``pid``, ``fopid``, ``adrc`` (reference-rate form) and ``pid2dof``, and of one scheduling
 episode (``DeltaSegmenter``: the 17 waypoint moves advanced one segment per call with the
 paper's gains), each with its ratio to the PID episode of the same run; and the same in a
-fresh process importing the package of ``--previous`` (the table's "before" columns).
+fresh process importing the package of each revision of ``--previous`` (one "before" column
+group per revision, all measured in the same run).
 
 Usage::
 
     python scripts/bench_delta.py [--sizes 1 50 200 1000] [--previous REV] [--out PATH.json]
-    python scripts/bench_delta.py --structures 200 [--previous REV] [--out PATH.json]
+    python scripts/bench_delta.py --structures 200 [--previous REV [REV ...]] [--out PATH.json]
 
 Writes ``results/bench_delta_round2.json`` (provenance: commit, load, machine figures).
 """
@@ -39,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -155,27 +157,43 @@ def worker_structures(n: int, repeats: int) -> dict:
 
 
 def structures_main(args) -> None:
-    """The ``--structures N`` table (module docstring)."""
+    """The ``--structures N`` table (module docstring): this tree, then each revision of
+    ``--previous`` measured in the same run, one column group per revision."""
     n = int(args.structures)
     reps = str(args.repeats)
     new = _spawn(["structures", str(n), reps], ROOT)
-    with tempfile.TemporaryDirectory() as tmp:
-        old = _spawn(["structures", str(n), reps], _extract(args.previous, Path(tmp)))
-    print(f"N = {n}: ms per evaluation (median of {reps}), ratio to the PID episode of the "
-          f"same run; previous = {args.previous}")  # fmt: skip
-    print("| episode | ms/eval | CPU ms/eval | × pid | previous ms/eval | previous × pid | "
-          "× faster than previous |")  # fmt: skip
-    print("|" + "---|" * 7)
+    olds = {}
+    for rev in args.previous:
+        with tempfile.TemporaryDirectory() as tmp:
+            olds[rev] = _spawn(["structures", str(n), reps], _extract(rev, Path(tmp)))
+    print(f"N = {n}: ms per evaluation (median of {reps}) and CPU ms per evaluation, ratio to "
+          f"the PID episode of the same tree; previous = {', '.join(args.previous)}")  # fmt: skip
+    cols = ["ms/eval", "CPU ms/eval", "× pid"]
+    head = cols + [f"{rev} {c}" for rev in args.previous for c in cols]
+    print("| episode | " + " | ".join(head) + " |")
+    print("|" + "---|" * (len(head) + 1))
     table = {}
     for name in new["rows"]:
-        a, b = new["rows"][name], old["rows"][name]
-        ra = a["wall_median_s"] / new["rows"]["pid"]["wall_median_s"]
-        rb = b["wall_median_s"] / old["rows"]["pid"]["wall_median_s"]
-        table[name] = {**a, "x_pid": ra, "previous": b, "previous_x_pid": rb,
-                       "speedup": b["wall_median_s"] / a["wall_median_s"]}  # fmt: skip
-        print(f"| {name} | {1e3 * a['wall_median_s']:.2f} | {1e3 * a['cpu_s']:.2f} | {ra:.2f} | "
-              f"{1e3 * b['wall_median_s']:.2f} | {rb:.2f} | "
-              f"{b['wall_median_s'] / a['wall_median_s']:.2f} |")  # fmt: skip
+        a = new["rows"][name]
+        cells = [
+            a["wall_median_s"],
+            a["cpu_s"],
+            a["wall_median_s"] / new["rows"]["pid"]["wall_median_s"],
+        ]
+        entry = {**a, "x_pid": cells[2], "previous": {}}
+        for rev, old in olds.items():
+            if name not in old["rows"]:
+                cells += [math.nan] * 3
+                continue
+            b = old["rows"][name]
+            rb = b["wall_median_s"] / old["rows"]["pid"]["wall_median_s"]
+            cells += [b["wall_median_s"], b["cpu_s"], rb]
+            entry["previous"][rev] = {**b, "x_pid": rb,
+                                      "speedup": b["wall_median_s"] / a["wall_median_s"],
+                                      "cpu_speedup": b["cpu_s"] / a["cpu_s"]}  # fmt: skip
+        table[name] = entry
+        text = [f"{1e3 * c:.2f}" if i % 3 != 2 else f"{c:.2f}" for i, c in enumerate(cells)]
+        print(f"| {name} | " + " | ".join(text) + " |")
     out = {
         "provenance": {"commit": _commit(), "previous": args.previous,
                        "script": "scripts/bench_delta.py --structures", "date_utc":
@@ -259,7 +277,9 @@ def _commit() -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 50, 200, 1000])
-    ap.add_argument("--previous", default=PREVIOUS, help="git revision of the previous kernel")
+    ap.add_argument("--previous", nargs="+", default=[PREVIOUS],
+                    help="git revisions of previous kernels (--structures: each measured; "
+                    "otherwise the first)")  # fmt: skip
     ap.add_argument("--pure-rows", type=int, default=2)
     ap.add_argument("--pure-horizon", type=float, default=0.7)
     ap.add_argument("--rss-n", type=int, default=1000)
@@ -293,7 +313,7 @@ def main() -> None:
     sizes = [str(n) for n in args.sizes]
     new = _spawn(["steps", *sizes], ROOT)
     with tempfile.TemporaryDirectory() as tmp:
-        prev_tree = _extract(args.previous, Path(tmp))
+        prev_tree = _extract(args.previous[0], Path(tmp))
         old = _spawn(["steps", *sizes], prev_tree)
         rss_old = _spawn(["rss", str(args.rss_n)], prev_tree)
     rss_new = _spawn(["rss", str(args.rss_n)], ROOT)
@@ -326,7 +346,7 @@ def main() -> None:
           f"(previous kernel {rss_old['growth_mib']:.0f} MiB); numpy path "
           f"{pure['s_per_eval']:.2f} s per evaluation (scaled)")  # fmt: skip
     out = {
-        "provenance": {"commit": _commit(), "previous": args.previous,
+        "provenance": {"commit": _commit(), "previous": args.previous[0],
                        "script": "scripts/bench_delta.py", "date_utc":
                        time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
                        "load_start": load0, "load_end": load1, "cpus": os.cpu_count()},
