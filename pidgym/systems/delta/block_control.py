@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 
-from pidgym.jit import inline_kernel, kernel
+from pidgym.jit import inline_kernel
 from pidgym.sim.linear_law import (
     N_INPUTS,
     law_init_block,
@@ -152,7 +152,7 @@ def _torque_lane(W, r, ra0, ra1, ra2, first, delayed, realised):
     W[(OS + 2) * BLK + r] = _clip_row(t2, lim)
 
 
-@kernel
+@inline_kernel
 def control_block(k, nr, W, rs, noisy, nx, width, terms, observer, inp, cfg, b0, out):
     """Sample ``k`` of every row of a block (module docstring).
 
