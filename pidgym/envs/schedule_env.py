@@ -1,4 +1,4 @@
-"""Multi-step gain-scheduling envs over any problem that supports segments (issue 15).
+"""Multi-step gain-scheduling envs over any problem that supports segments.
 
 An episode is the problem's trajectory split into segments (:mod:`pidgym.envs.segmenter`;
 the Delta robot: one per waypoint move, the exoskeleton: fixed periods). At each segment

@@ -17,7 +17,7 @@ random points). In unit coordinates of the :class:`SearchSpace`:
 
 Defaults: ``pop_size = 100``, ``p_crossover = 0.9`` and ``p_mutation = 1/dim`` (the values
 of the paper's experiments, Sect. V), ``eta_c = 15`` and ``eta_m = 20`` (the distribution
-indices pidgym standardises on, issue 14). With one objective the algorithm is a (μ+μ) GA
+indices pidgym uses for every multi-objective run). With one objective the algorithm is a (μ+μ) GA
 with Deb's feasibility rules. Tournaments use the rank and crowding distance computed on
 the combined parents + offspring during survival, as in the paper's main loop.
 

@@ -1,4 +1,4 @@
-"""Scheduled vs fixed gains at equal episode budgets on a multi-step scheduling env (issue 15).
+"""Scheduled vs fixed gains at equal episode budgets on a multi-step scheduling env.
 
 Every method acts through the scheduling env's ``Box(-1, 1)^dim`` action (the problem's
 ``SearchSpace`` mapping, docs/scheduling.md) and gets the same budget of **training
