@@ -18,7 +18,7 @@ from collections.abc import Sequence
 
 from pidgym._version import __version__
 from pidgym.errors import PidgymError
-from pidgym.registry import catalogue_entries
+from pidgym.registry import catalogue_mapping
 
 #: Extra top-level commands: name -> module under pidgym.commands defining add_arguments/run.
 EXTRA_COMMANDS = {
@@ -34,10 +34,7 @@ EXTRA_COMMANDS = {
 def plant_commands() -> dict[str, str]:
     """Plant name -> module of its ``evaluate``/``reproduce`` hooks (the catalogues'
     ``COMMANDS``)."""
-    out: dict[str, str] = {}
-    for _, mapping in catalogue_entries("COMMANDS"):
-        out.update(mapping)
-    return out
+    return catalogue_mapping("COMMANDS")
 
 
 def _reproduce_runner(module):

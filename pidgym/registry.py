@@ -235,3 +235,12 @@ def catalogue_entries(attribute: str) -> list[tuple[str, Any]]:
             continue
         out.append((name, value() if callable(value) else value))
     return out
+
+
+def catalogue_mapping(attribute: str) -> dict[str, Any]:
+    """The mappings that the catalogues declare under ``attribute`` (e.g. ``ENVS``: env id ->
+    problem), merged into one ``dict`` in catalogue-name order."""
+    out: dict[str, Any] = {}
+    for _, mapping in catalogue_entries(attribute):
+        out.update(mapping)
+    return out

@@ -10,24 +10,16 @@ from __future__ import annotations
 
 import gymnasium as gym
 
-from pidgym.registry import catalogue_entries
+from pidgym.registry import catalogue_mapping
 
-
-def _declared(attribute: str) -> dict[str, str]:
-    out: dict[str, str] = {}
-    for _, mapping in catalogue_entries(attribute):
-        out.update(mapping)
-    return out
-
-
-ENV_PROBLEMS: dict[str, str] = _declared("ENVS")
+ENV_PROBLEMS: dict[str, str] = catalogue_mapping("ENVS")
 """Env id -> registered problem name, as the plant catalogues declare them (``ENVS``)."""
 
-SCHEDULE_ENV_PROBLEMS: dict[str, str] = _declared("SCHEDULE_ENVS")
+SCHEDULE_ENV_PROBLEMS: dict[str, str] = catalogue_mapping("SCHEDULE_ENVS")
 """Multi-step gain-scheduling env id -> registered problem name (``SCHEDULE_ENVS``;
 docs/scheduling.md)."""
 
-SEGMENTER_CLASSES: dict[str, str] = _declared("SEGMENTERS")
+SEGMENTER_CLASSES: dict[str, str] = catalogue_mapping("SEGMENTERS")
 """Problem family -> its segmenter, ``"module:Class"`` (``SEGMENTERS``): what makes a problem
 schedulable segment by segment."""
 
